@@ -1,0 +1,644 @@
+"""Equations of motion of the quarter suspension and the 3-DOF pod.
+
+Pure functions on arrays; nothing here imports gymnasium. The right-hand sides
+are written once, per pod, as compiled (numba) functions, and the batched step
+functions loop over a leading batch axis, so the single env, the vector env, the
+reproduction and the solve_ivp reference all run the same equations.
+
+Why numba: one control step of the 3-DOF pod is 5 RK4 substeps = 20 evaluations
+of a 12-state right-hand side with two exponentials. In numpy that is hundreds of
+small array operations (~100 µs per step); compiled it is about 1 µs, which is what
+the issue's speed targets (faster than Pendulum-v1 per step; 0.1x CartPoleVectorEnv
+batched) need.
+
+Coordinates (all perturbations about the equilibrium, z up, metres)
+------------------------------------------------------------------
+Quarter state ``[z_p, ż_p, z_s, ż_s, F_a]``: primary (magnet package) and secondary
+(body) displacement and velocity, and the primary actuator's force [N].
+Pod state ``[X, V, z_c, ż_c, θ, θ̇, z_pf, ż_pf, z_pr, ż_pr, F_af, F_ar]``: surge
+position and speed of the centre of mass, heave of the centre of mass, pitch
+(positive nose up), each corner's primary, and each corner's actuator force.
+Corner 0 is the front (x = X + L/2, it meets the track first), corner 1 the rear.
+The body corner heights are ``z_sf = z_c + (L/2)θ``, ``z_sr = z_c − (L/2)θ``.
+
+Corner forces (eq. 10 with eq. 1a in place of eq. 9; REFERENCE.md §3.1, §3.4)
+------------------------------------------------------------------------------
+``h = h0 + z_p − z_t``; magnetic force ``F_m = F_L(V, h) − W_q`` (nonlinear) or
+``−k_m (z_p − z_t)`` (linear, eq. 9); secondary ``F_k = k_s (z_s − z_p)``,
+damper ``F_b`` (passive ``b_s (ż_s − ż_p)``); actuator ``F_a``. Primary:
+``m_p z̈_p = F_k + F_b + F_m + F_a``; body corner receives ``−(F_k + F_b + F_a)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .params import ActuatorParams, QuarterParams, VehicleParams
+
+__all__ = [
+    "lift_force",
+    "drag_force",
+    "magnetic_stiffness",
+    "quarter_param_vector",
+    "pod_param_vector",
+    "quarter_derivative",
+    "pod_derivative",
+    "quarter_step",
+    "pod_step",
+    "quarter_state_space",
+    "quarter_transfer_functions",
+    "pod_state_space",
+    "QUARTER_STATE",
+    "POD_STATE",
+    "CORNER_SIGNALS",
+    "VEHICLE_SIGNALS",
+]
+
+# ---------------------------------------------------------------------------
+# Parameter vector layout (one row per pod, so a batch may randomise per pod)
+P_MP, P_MS, P_KS, P_BS, P_LL, P_LD, P_ALPHA, P_BETA = 0, 1, 2, 3, 4, 5, 6, 7
+P_H0, P_W, P_KLIN, P_LINEAR, P_I, P_L, P_H = 8, 9, 10, 11, 12, 13, 14
+P_FMAX, P_TAU, P_DRANGE, P_CMIN, P_CMAX, P_PHYS, P_KV, P_MTOT, P_V0 = 15, 16, 17, 18, 19, 20, 21, 22, 23
+N_PARAMS = 24
+
+QUARTER_STATE = ("z_p", "zdot_p", "z_s", "zdot_s", "F_a")
+POD_STATE = ("X", "V", "z_c", "zdot_c", "theta", "thetadot", "z_pf", "zdot_pf", "z_pr", "zdot_pr", "F_af", "F_ar")
+
+#: Per-corner block of the signal vector written after each control step.
+CORNER_SIGNALS = (
+    "body_acc_m_s2",  # z̈_s of the body corner
+    "primary_acc_m_s2",
+    "air_gap_m",  # absolute gap h
+    "track_m",  # z_t under the corner
+    "suspension_travel_m",  # z_s − z_p (deflection from static)
+    "suspension_travel_rate_m_s",
+    "actuator_force_N",  # on the primary (reaction on the body)
+    "damper_force_N",  # on the primary (reaction on the body)
+    "body_z_m",
+    "primary_z_m",
+    "actuator_power_W",  # F_a (ż_p − ż_s): mechanical power delivered
+)
+N_CSIG = len(CORNER_SIGNALS)
+VEHICLE_SIGNALS = ("pitch_rad", "pitch_rate_rad_s", "speed_m_s", "position_m", "heave_acc_m_s2", "drag_N", "propulsion_N")
+N_VSIG = len(VEHICLE_SIGNALS)
+(S_BODY_ACC, S_PRIM_ACC, S_GAP, S_TRACK, S_TRAVEL, S_TRAVEL_RATE, S_ACT, S_DAMP, S_BODY_Z, S_PRIM_Z, S_POWER) = range(N_CSIG)
+
+
+def n_signals(n_corners: int) -> int:
+    return n_corners * N_CSIG + N_VSIG
+
+
+# ---------------------------------------------------------------------------
+# Eq. 1a / 1b / 9, numpy (any shape)
+
+
+def lift_force(speed_m_s, gap_m, lev):
+    """F_L = Λ_L V²/(V²+β²) e^(−α h)  [N] (eq. 1a)."""
+    v2 = np.square(speed_m_s)
+    return lev.lift_coefficient_N * v2 / (v2 + lev.transition_speed_m_s**2) * np.exp(-lev.decay_rate_per_m * np.asarray(gap_m))
+
+
+def drag_force(speed_m_s, gap_m, lev):
+    """F_D = Λ_D V/(V²+β²) e^(−α h)  [N] (eq. 1b)."""
+    v = np.asarray(speed_m_s, dtype=float)
+    return lev.drag_coefficient_N_m_per_s * v / (v * v + lev.transition_speed_m_s**2) * np.exp(-lev.decay_rate_per_m * np.asarray(gap_m))
+
+
+def magnetic_stiffness(gap_m, lev, speed_m_s=None):
+    """k_m* = Λ_L α e^(−α h0) (eq. 9); with ``speed_m_s`` the velocity factor of eq. 1a is kept."""
+    k = lev.lift_coefficient_N * lev.decay_rate_per_m * np.exp(-lev.decay_rate_per_m * np.asarray(gap_m))
+    if speed_m_s is not None:
+        k = k * lev.velocity_factor(speed_m_s)
+    return k
+
+
+# ---------------------------------------------------------------------------
+# Parameter vectors
+
+
+def _common_vector(q: QuarterParams, act: ActuatorParams, linear: bool) -> np.ndarray:
+    act.check_passive_inside(q.secondary_damping_N_s_per_m)
+    p = np.zeros(N_PARAMS)
+    lev = q.levitation
+    p[P_MP] = q.primary_mass_kg
+    p[P_MS] = q.secondary_mass_kg
+    p[P_KS] = q.secondary_stiffness_N_per_m
+    p[P_BS] = q.secondary_damping_N_s_per_m
+    p[P_LL] = lev.lift_coefficient_N
+    p[P_LD] = lev.drag_coefficient_N_m_per_s
+    p[P_ALPHA] = lev.decay_rate_per_m
+    p[P_BETA] = lev.transition_speed_m_s
+    p[P_H0] = q.equilibrium_gap_m
+    p[P_W] = q.static_load_N
+    p[P_KLIN] = q.magnetic_stiffness_N_per_m
+    p[P_LINEAR] = 1.0 if linear else 0.0
+    p[P_FMAX] = act.force_limit_N
+    p[P_TAU] = act.time_constant_s
+    p[P_DRANGE] = act.damper_force_range_N
+    p[P_CMIN] = act.damper_min_N_s_per_m
+    p[P_CMAX] = act.damper_max_N_s_per_m
+    p[P_PHYS] = 1.0 if act.mode == "physical" else 0.0
+    p[P_V0] = q.nominal_speed_m_s
+    return p
+
+
+def quarter_param_vector(q: QuarterParams | None = None, act: ActuatorParams | None = None, linear: bool = False):
+    """Flat parameter row of one quarter suspension for the compiled kernels."""
+    q = q or QuarterParams()
+    act = act or ActuatorParams()
+    p = _common_vector(q, act, linear)
+    p[P_MTOT] = q.primary_mass_kg + q.secondary_mass_kg
+    return p
+
+
+def pod_param_vector(v: VehicleParams | None = None, act: ActuatorParams | None = None, linear: bool = False):
+    """Flat parameter row of one 3-DOF pod for the compiled kernels (P_MS holds the body mass m)."""
+    v = v or VehicleParams()
+    act = act or ActuatorParams()
+    p = _common_vector(v.corner_params, act, linear)
+    p[P_MS] = v.body_mass_kg
+    p[P_I] = v.pitch_inertia_kg_m2
+    p[P_L] = v.spacing_m
+    p[P_H] = v.drag_lever_arm_m
+    p[P_KV] = v.speed_gain_per_s
+    p[P_MTOT] = v.total_mass_kg
+    return p
+
+
+# ---------------------------------------------------------------------------
+# Compiled right-hand sides (one copy of the equations)
+from .track import track_elevation_at  # noqa: E402
+
+# Fast-math without the no-NaN/no-inf assumptions, so non-finite states stay detectable.
+_FM = {"contract", "arcp", "reassoc", "afn"}
+
+
+@numba.njit(cache=True, inline="always", fastmath=_FM)
+def _corner(z_p, v_p, z_s, v_s, z_t, V, F_a, u_d, p, out):
+    """Forces of one corner. out = [F on primary, F on body, F_damper, drag, gap]."""
+    gap = p[P_H0] + z_p - z_t
+    if p[P_LINEAR] != 0.0:
+        F_m = -p[P_KLIN] * (z_p - z_t)  # eq. 9
+        drag = p[P_LD] * V / (V * V + p[P_BETA] ** 2) * math.exp(-p[P_ALPHA] * p[P_H0])
+    else:
+        e = math.exp(-p[P_ALPHA] * gap)
+        den = V * V + p[P_BETA] ** 2
+        F_m = p[P_LL] * V * V / den * e - p[P_W]  # eq. 1a, gravity W_q balanced separately
+        drag = p[P_LD] * V / den * e  # eq. 1b
+    v_rel = v_s - v_p
+    F_b = p[P_BS] * v_rel + u_d
+    if p[P_PHYS] != 0.0:
+        # dissipative damper: F_b = c v_rel with c in [c_min, c_max]; project the command
+        lo = p[P_CMIN] * v_rel
+        hi = p[P_CMAX] * v_rel
+        if lo > hi:
+            lo, hi = hi, lo
+        if F_b < lo:
+            F_b = lo
+        elif F_b > hi:
+            F_b = hi
+    F_k = p[P_KS] * (z_s - z_p)
+    out[0] = F_k + F_b + F_m + F_a  # eq. 10a (+ actuator)
+    out[1] = -(F_k + F_b + F_a)  # eq. 10b (reaction on the body)
+    out[2] = F_b
+    out[3] = drag
+    out[4] = gap
+
+
+@numba.njit(cache=True, fastmath=_FM)
+def _quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
+    z_t = track_elevation_at(x_pos, grid, x0, dx, feats)
+    _corner(y[0], y[1], y[2], y[3], z_t, V, y[4], u_d, p, f)
+    dy[0] = y[1]
+    dy[1] = f[0] / p[P_MP]
+    dy[2] = y[3]
+    dy[3] = f[1] / p[P_MS]
+    if p[P_TAU] > 0.0:
+        dy[4] = (F_cmd - y[4]) / p[P_TAU]
+    else:
+        dy[4] = 0.0
+    return z_t
+
+
+@numba.njit(cache=True, fastmath=_FM)
+def _pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
+    L2 = 0.5 * p[P_L]
+    V = y[1]
+    z_tf = track_elevation_at(y[0] + L2, grid, x0, dx, feats)
+    z_tr = track_elevation_at(y[0] - L2, grid, x0, dx, feats)
+    z_sf = y[2] + L2 * y[4]
+    v_sf = y[3] + L2 * y[5]
+    z_sr = y[2] - L2 * y[4]
+    v_sr = y[3] - L2 * y[5]
+    _corner(y[6], y[7], z_sf, v_sf, z_tf, V, y[10], u_d0, p, f0)
+    _corner(y[8], y[9], z_sr, v_sr, z_tr, V, y[11], u_d1, p, f1)
+    m_tot = p[P_MTOT]
+    # propulsion: drag feed-forward at the equilibrium gap plus a speed loop (REFERENCE §3.5)
+    drag_ff = 2.0 * p[P_LD] * V / (V * V + p[P_BETA] ** 2) * math.exp(-p[P_ALPHA] * p[P_H0])
+    P = drag_ff + m_tot * (dVref + p[P_KV] * (Vref - V))
+    drag = f0[3] + f1[3]
+    dy[0] = V
+    dy[1] = (P - drag) / m_tot  # eq. 13, surge
+    dy[2] = y[3]
+    dy[3] = (f0[1] + f1[1]) / p[P_MS]  # eq. 13, heave (gravity balanced, see params)
+    dy[4] = y[5]
+    # eq. 13, pitch: lift moments at ±L/2; drag and propulsion act in the levitation
+    # plane H below the centre of mass (nose down for drag, nose up for thrust)
+    dy[5] = (L2 * (f0[1] - f1[1]) + p[P_H] * (P - drag)) / p[P_I]
+    dy[6] = y[7]
+    dy[7] = f0[0] / p[P_MP]
+    dy[8] = y[9]
+    dy[9] = f1[0] / p[P_MP]
+    if p[P_TAU] > 0.0:
+        dy[10] = (F_cmd0 - y[10]) / p[P_TAU]
+        dy[11] = (F_cmd1 - y[11]) / p[P_TAU]
+    else:
+        dy[10] = 0.0
+        dy[11] = 0.0
+    return P
+
+
+@numba.njit(cache=True, inline="always")
+def _clip1(a):
+    if a > 1.0:
+        return 1.0
+    if a < -1.0:
+        return -1.0
+    return a
+
+
+@numba.njit(cache=True, fastmath=_FM)
+def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig, work):
+    """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold)."""
+    n = 5
+    F_cmd = _clip1(a_act) * p[P_FMAX]
+    u_d = _clip1(a_damp) * p[P_DRANGE]
+    if p[P_TAU] <= 0.0:
+        y[4] = F_cmd
+    h = dt / nsub
+    # scratch rows come from the caller: allocating them here costs more than a substep
+    k1 = work[0, :n]
+    k2 = work[1, :n]
+    k3 = work[2, :n]
+    k4 = work[3, :n]
+    yt = work[4, :n]
+    f = work[5, :5]
+    xp = x_pos
+    for _ in range(nsub):
+        _quarter_rhs(y, xp, V, F_cmd, u_d, p, grid, x0, dx, feats, k1, f)
+        for j in range(n):
+            yt[j] = y[j] + 0.5 * h * k1[j]
+        _quarter_rhs(yt, xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats, k2, f)
+        for j in range(n):
+            yt[j] = y[j] + 0.5 * h * k2[j]
+        _quarter_rhs(yt, xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats, k3, f)
+        for j in range(n):
+            yt[j] = y[j] + h * k3[j]
+        _quarter_rhs(yt, xp + h * V, V, F_cmd, u_d, p, grid, x0, dx, feats, k4, f)
+        for j in range(n):
+            y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        xp += h * V
+    z_t = _quarter_rhs(y, xp, V, F_cmd, u_d, p, grid, x0, dx, feats, k1, f)
+    sig[S_BODY_ACC] = k1[3]
+    sig[S_PRIM_ACC] = k1[1]
+    sig[S_GAP] = f[4]
+    sig[S_TRACK] = z_t
+    sig[S_TRAVEL] = y[2] - y[0]
+    sig[S_TRAVEL_RATE] = y[3] - y[1]
+    sig[S_ACT] = y[4]
+    sig[S_DAMP] = f[2]
+    sig[S_BODY_Z] = y[2]
+    sig[S_PRIM_Z] = y[0]
+    sig[S_POWER] = y[4] * (y[1] - y[3])
+    o = N_CSIG
+    sig[o + 0] = 0.0
+    sig[o + 1] = 0.0
+    sig[o + 2] = V
+    sig[o + 3] = xp
+    sig[o + 4] = k1[3]
+    sig[o + 5] = f[3]
+    sig[o + 6] = f[3]
+    return xp
+
+
+@numba.njit(cache=True, fastmath=_FM)
+def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, work):
+    """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold on the commands).
+
+    ``action = [actuator_front, damper_front, actuator_rear, damper_rear]`` in [-1, 1].
+    """
+    n = 12
+    F0 = _clip1(action[0]) * p[P_FMAX]
+    u0 = _clip1(action[1]) * p[P_DRANGE]
+    F1 = _clip1(action[2]) * p[P_FMAX]
+    u1 = _clip1(action[3]) * p[P_DRANGE]
+    if p[P_TAU] <= 0.0:
+        y[10] = F0
+        y[11] = F1
+    h = dt / nsub
+    k1 = work[0, :n]
+    k2 = work[1, :n]
+    k3 = work[2, :n]
+    k4 = work[3, :n]
+    yt = work[4, :n]
+    f0 = work[5, :5]
+    f1 = work[6, :5]
+    for _ in range(nsub):
+        _pod_rhs(y, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k1, f0, f1)
+        for j in range(n):
+            yt[j] = y[j] + 0.5 * h * k1[j]
+        _pod_rhs(yt, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k2, f0, f1)
+        for j in range(n):
+            yt[j] = y[j] + 0.5 * h * k2[j]
+        _pod_rhs(yt, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k3, f0, f1)
+        for j in range(n):
+            yt[j] = y[j] + h * k3[j]
+        _pod_rhs(yt, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k4, f0, f1)
+        for j in range(n):
+            y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        Vref += h * dVref
+    P = _pod_rhs(y, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k1, f0, f1)
+    L2 = 0.5 * p[P_L]
+    for c in range(2):
+        o = c * N_CSIG
+        sgn = 1.0 if c == 0 else -1.0
+        f = f0 if c == 0 else f1
+        ip = 6 + 2 * c
+        z_s = y[2] + sgn * L2 * y[4]
+        v_s = y[3] + sgn * L2 * y[5]
+        sig[o + S_BODY_ACC] = k1[3] + sgn * L2 * k1[5]
+        sig[o + S_PRIM_ACC] = k1[ip + 1]
+        sig[o + S_GAP] = f[4]
+        sig[o + S_TRACK] = f[4] - p[P_H0] - y[ip]
+        sig[o + S_TRAVEL] = z_s - y[ip]
+        sig[o + S_TRAVEL_RATE] = v_s - y[ip + 1]
+        sig[o + S_ACT] = y[10 + c]
+        sig[o + S_DAMP] = f[2]
+        sig[o + S_BODY_Z] = z_s
+        sig[o + S_PRIM_Z] = y[ip]
+        sig[o + S_POWER] = y[10 + c] * (y[ip + 1] - v_s)
+    o = 2 * N_CSIG
+    sig[o + 0] = y[4]
+    sig[o + 1] = y[5]
+    sig[o + 2] = y[1]
+    sig[o + 3] = y[0]
+    sig[o + 4] = k1[3]
+    sig[o + 5] = f0[3] + f1[3]
+    sig[o + 6] = P
+    return Vref
+
+
+def _make_batch(parallel: bool):
+    rng_ = numba.prange if parallel else range
+
+    def quarter_batch(states, positions, speeds, actions, params, grids, x0s, dxs, feats, dt, nsub, signals, work):
+        for b in rng_(states.shape[0]):
+            positions[b] = _quarter_advance(
+                states[b], positions[b], speeds[b], actions[b, 0], actions[b, 1], params[b],
+                grids[b], x0s[b], dxs[b], feats[b], dt, nsub, signals[b], work[b],
+            )
+
+    def pod_batch(states, vrefs, dvrefs, actions, params, grids, x0s, dxs, feats, dt, nsub, signals, work):
+        for b in rng_(states.shape[0]):
+            _pod_advance(states[b], vrefs[b], dvrefs[b], actions[b], params[b], grids[b], x0s[b], dxs[b], feats[b],
+                         dt, nsub, signals[b], work[b])
+
+    return quarter_batch, pod_batch
+
+
+_qb, _pb = _make_batch(False)
+quarter_step_serial = numba.njit(cache=True)(_qb)
+pod_step_serial = numba.njit(cache=True)(_pb)
+_qb, _pb = _make_batch(True)
+quarter_step_parallel = numba.njit(cache=True, parallel=True)(_qb)
+pod_step_parallel = numba.njit(cache=True, parallel=True)(_pb)
+
+
+def make_work(batch: int) -> np.ndarray:
+    """Scratch memory for the batched step functions (one block per pod)."""
+    return np.empty((batch, 7, 12))
+
+
+def _as_batch(a, ndim, name, dtype=np.float64):
+    arr = np.ascontiguousarray(a, dtype=dtype)
+    if arr.ndim == ndim - 1:
+        arr = arr[None]
+    if arr.ndim != ndim:
+        raise ValueError(f"{name} must have {ndim - 1} or {ndim} dimensions, got shape {arr.shape}")
+    return arr
+
+
+def _track_arrays(tracks, batch):
+    if not isinstance(tracks, (list, tuple)):
+        tracks = [tracks] * batch
+    if len(tracks) != batch:
+        raise ValueError(f"got {len(tracks)} tracks for a batch of {batch}")
+    n = max(t.grid.size for t in tracks)
+    grids = np.zeros((batch, n))
+    for i, t in enumerate(tracks):
+        grids[i, : t.grid.size] = t.grid
+        grids[i, t.grid.size :] = t.grid[-1]
+    x0s = np.array([t.x0_m for t in tracks], dtype=float)
+    dxs = np.array([t.dx_m for t in tracks], dtype=float)
+    feats = np.stack([t.features for t in tracks])
+    return grids, x0s, dxs, feats
+
+
+def _check_finite(name, arr):
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+
+
+def quarter_step(states, positions_m, speeds_m_s, actions, params, tracks, dt_s, substeps, parallel=False):
+    """Advance a batch of quarter suspensions by one control step, in place.
+
+    Parameters
+    ----------
+    states : ndarray (B, 5)
+        ``[z_p, ż_p, z_s, ż_s, F_a]``; updated in place.
+    positions_m, speeds_m_s : ndarray (B,)
+        Position along the track (updated in place) and speed, held over the step.
+    actions : ndarray (B, 2)
+        ``[actuator, damper]`` commands in [-1, 1] (clipped).
+    params : ndarray (B, N_PARAMS) or (N_PARAMS,)
+        From :func:`quarter_param_vector`.
+    tracks : TrackProfile or list of B of them.
+
+    Returns
+    -------
+    signals : ndarray (B, n_signals(1)); see ``CORNER_SIGNALS`` and ``VEHICLE_SIGNALS``.
+    """
+    states = _as_batch(states, 2, "states")
+    B = states.shape[0]
+    actions = _as_batch(actions, 2, "actions")
+    _check_finite("states", states)
+    _check_finite("actions", actions)
+    params = np.ascontiguousarray(np.broadcast_to(params, (B, N_PARAMS)))
+    grids, x0s, dxs, feats = _track_arrays(tracks, B)
+    sig = np.zeros((B, n_signals(1)))
+    pos = np.ascontiguousarray(np.broadcast_to(positions_m, (B,)), dtype=float).copy()
+    spd = np.ascontiguousarray(np.broadcast_to(speeds_m_s, (B,)), dtype=float)
+    fn = quarter_step_parallel if parallel else quarter_step_serial
+    fn(states, pos, spd, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig, make_work(B))
+    return states, pos, sig
+
+
+def pod_step(states, vref_m_s, dvref_m_s2, actions, params, tracks, dt_s, substeps, parallel=False):
+    """Advance a batch of 3-DOF pods by one control step, in place.
+
+    ``states`` (B, 12) as ``POD_STATE``; ``vref_m_s``/``dvref_m_s2`` (B,) the speed
+    reference and its slope over the step; ``actions`` (B, 4) =
+    ``[act_front, damp_front, act_rear, damp_rear]`` in [-1, 1].
+    Returns ``(states, signals)`` with signals (B, n_signals(2)).
+    """
+    states = _as_batch(states, 2, "states")
+    B = states.shape[0]
+    actions = _as_batch(actions, 2, "actions")
+    _check_finite("states", states)
+    _check_finite("actions", actions)
+    params = np.ascontiguousarray(np.broadcast_to(params, (B, N_PARAMS)))
+    grids, x0s, dxs, feats = _track_arrays(tracks, B)
+    sig = np.zeros((B, n_signals(2)))
+    vr = np.ascontiguousarray(np.broadcast_to(vref_m_s, (B,)), dtype=float)
+    dvr = np.ascontiguousarray(np.broadcast_to(dvref_m_s2, (B,)), dtype=float)
+    fn = pod_step_parallel if parallel else pod_step_serial
+    fn(states, vr, dvr, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig, make_work(B))
+    return states, sig
+
+
+def quarter_derivative(state, position_m, speed_m_s, actuator_force_N, damper_command_N, params, track):
+    """Right-hand side of one quarter suspension (for solve_ivp and linearisation).
+
+    ``actuator_force_N`` is the actuator's commanded force (its state follows with the
+    lag), ``damper_command_N`` the damper's offset from the passive ``b_s`` force.
+    """
+    y = np.ascontiguousarray(state, dtype=float)
+    dy = np.empty(5)
+    f = np.empty(5)
+    _quarter_rhs(y, float(position_m), float(speed_m_s), float(actuator_force_N), float(damper_command_N),
+                 np.asarray(params, float), track.grid, float(track.x0_m), float(track.dx_m), track.features, dy, f)
+    return dy
+
+
+def pod_derivative(state, vref_m_s, dvref_m_s2, actuator_forces_N, damper_commands_N, params, track):
+    """Right-hand side of one pod (for solve_ivp and linearisation)."""
+    y = np.ascontiguousarray(state, dtype=float)
+    dy = np.empty(12)
+    f0 = np.empty(5)
+    f1 = np.empty(5)
+    _pod_rhs(y, float(vref_m_s), float(dvref_m_s2), float(actuator_forces_N[0]), float(actuator_forces_N[1]),
+             float(damper_commands_N[0]), float(damper_commands_N[1]), np.asarray(params, float),
+             track.grid, float(track.x0_m), float(track.dx_m), track.features, dy, f0, f1)
+    return dy
+
+
+# ---------------------------------------------------------------------------
+# Linear models (python-control)
+
+
+def _quarter_matrices(q: QuarterParams, k_m: float | None = None):
+    m_p, m_s = q.primary_mass_kg, q.secondary_mass_kg
+    k_s, b_s = q.secondary_stiffness_N_per_m, q.secondary_damping_N_s_per_m
+    k_m = q.magnetic_stiffness_N_per_m if k_m is None else k_m
+    # eq. 10a/10b, x = [z_p, ż_p, z_s, ż_s]
+    A = np.array(
+        [
+            [0, 1, 0, 0],
+            [-(k_s + k_m) / m_p, -b_s / m_p, k_s / m_p, b_s / m_p],
+            [0, 0, 0, 1],
+            [k_s / m_s, b_s / m_s, -k_s / m_s, -b_s / m_s],
+        ],
+        dtype=float,
+    )
+    # inputs u = [z_t, F_a (on primary, reaction on body), F_d (damper offset, same placement)]
+    B = np.array([[0, 0, 0], [k_m / m_p, 1 / m_p, 1 / m_p], [0, 0, 0], [0, -1 / m_s, -1 / m_s]], dtype=float)
+    return A, B
+
+
+def quarter_state_space(q: QuarterParams | None = None, k_m: float | None = None):
+    """Linear 2-DOF quarter suspension (eq. 10) as a python-control StateSpace.
+
+    States ``[z_p, ż_p, z_s, ż_s]``; inputs ``[z_t, F_a, F_d]`` (track, actuator force,
+    damper force offset, both on the primary with reaction on the body); outputs
+    ``[z_p, z_s, z̈_s, z_s − z_p, h − h0]``.
+    """
+    import control
+
+    q = q or QuarterParams()
+    A, B = _quarter_matrices(q, k_m)
+    C = np.array([[1, 0, 0, 0], [0, 0, 1, 0], A[3], [-1, 0, 1, 0], [1, 0, 0, 0]], dtype=float)
+    D = np.zeros((5, 3))
+    D[2] = B[3]
+    D[4, 0] = -1.0
+    return control.ss(A, B, C, D, inputs=["z_t", "F_a", "F_d"], outputs=["z_p", "z_s", "a_s", "travel", "gap_dev"],
+                      states=["z_p", "zdot_p", "z_s", "zdot_s"], name="quarter")
+
+
+def quarter_transfer_functions(q: QuarterParams | None = None):
+    """G_p = Z_p/Z_t and G_s = Z_s/Z_t of eq. 11 and 12, as python-control TransferFunctions."""
+    import control
+
+    q = q or QuarterParams()
+    m_p, m_s = q.primary_mass_kg, q.secondary_mass_kg
+    k_s, b_s, k_m = q.secondary_stiffness_N_per_m, q.secondary_damping_N_s_per_m, q.magnetic_stiffness_N_per_m
+    den = [m_p * m_s, (m_p + m_s) * b_s, (m_p + m_s) * k_s + k_m * m_s, k_m * b_s, k_m * k_s]
+    G_p = control.tf([k_m * m_s, k_m * b_s, k_m * k_s], den, name="G_p")  # eq. 11
+    G_s = control.tf([k_m * b_s, k_m * k_s], den, name="G_s")  # eq. 12
+    return G_p, G_s
+
+
+def pod_state_space(v: VehicleParams | None = None):
+    """Linear vertical model of the 3-DOF pod (eq. 14 generalised with the secondary suspensions).
+
+    States ``[z_c, ż_c, θ, θ̇, z_pf, ż_pf, z_pr, ż_pr]`` (the vertical subset of
+    ``POD_STATE``, at constant speed), inputs ``[z_tf, z_tr, F_af, F_ar, F_df, F_dr]``.
+    Built from the mass, damping and stiffness matrices, independently of the
+    compiled right-hand side, so that the test linearising the nonlinear model
+    checks something.
+    """
+    import control
+
+    v = v or VehicleParams()
+    q = v.corner_params
+    m, I, L2 = v.body_mass_kg, v.pitch_inertia_kg_m2, 0.5 * v.spacing_m
+    m_p, k_s, b_s, k_m = q.primary_mass_kg, q.secondary_stiffness_N_per_m, q.secondary_damping_N_s_per_m, q.magnetic_stiffness_N_per_m
+    # generalised coordinates g = [z_c, θ, z_pf, z_pr]; body corner z_sf = z_c + L2 θ, z_sr = z_c − L2 θ
+    M = np.diag([m, I, m_p, m_p])
+    Ks = np.zeros((4, 4))
+    for c, sgn in enumerate((1.0, -1.0)):
+        # relative deflection d = z_s − z_p as a row over g
+        d = np.array([1.0, sgn * L2, 0.0, 0.0])
+        d[2 + c] = -1.0
+        Ks += k_s * np.outer(d, d)
+    Cs = Ks / k_s * b_s
+    Km = np.diag([0, 0, k_m, k_m])
+    # the drag in the levitation plane (lever H) falls with the gap: ∂F_D/∂z_p = −α F_D0 (eq. 15, K_xz).
+    # Eq. 14 drops it; the nonlinear model keeps it, so the linear model must too.
+    F_D0 = float(drag_force(q.nominal_speed_m_s, q.equilibrium_gap_m, q.levitation))
+    k_xz = v.drag_lever_arm_m * q.levitation.decay_rate_per_m * F_D0
+    Km[1, 2] = Km[1, 3] = -k_xz
+    K = Ks + Km
+    Minv = np.linalg.inv(M)
+    A = np.zeros((8, 8))
+    A[0::2, 1::2] = np.eye(4)
+    A[1::2, 0::2] = -Minv @ K
+    A[1::2, 1::2] = -Minv @ Cs
+    # inputs: track (magnetic spring on primaries), forces on primary with reaction on body corner
+    Bg = np.zeros((4, 6))
+    Bg[2, 0] = k_m
+    Bg[3, 1] = k_m
+    Bg[1, 0] = Bg[1, 1] = -k_xz
+    for c, sgn in enumerate((1.0, -1.0)):
+        for col in (2 + c, 4 + c):
+            Bg[2 + c, col] = 1.0
+            Bg[0, col] = -1.0
+            Bg[1, col] = -sgn * L2
+    B = np.zeros((8, 6))
+    B[1::2] = Minv @ Bg
+    C = np.eye(8)
+    D = np.zeros((8, 6))
+    return control.ss(A, B, C, D, states=["z_c", "zdot_c", "theta", "thetadot", "z_pf", "zdot_pf", "z_pr", "zdot_pr"],
+                      inputs=["z_tf", "z_tr", "F_af", "F_ar", "F_df", "F_dr"], name="pod")
