@@ -1,0 +1,36 @@
+"""hyperloop_env: a Gymnasium benchmark for ride-comfort control of a Hyperloop pod.
+
+``import hyperloop_env`` registers
+
+* ``hyperloop_env/HyperloopPod-v0``: the nonlinear 3-DOF pod (front and rear corners);
+* ``hyperloop_env/QuarterSuspension-v0``: one corner (``linear=True``: the LTI model of eq. 10).
+
+``gymnasium.make("hyperloop_env:hyperloop_env/HyperloopPod-v0")`` works without a prior import.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+POD_ID = "hyperloop_env/HyperloopPod-v0"
+QUARTER_ID = "hyperloop_env/QuarterSuspension-v0"
+
+#: 5 s episodes at the default 200 Hz control rate
+MAX_EPISODE_STEPS = 1000
+
+if POD_ID not in registry:
+    register(
+        id=POD_ID,
+        entry_point="hyperloop_env.envs.pod:PodEnv",
+        vector_entry_point="hyperloop_env.envs.vector:PodVectorEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )
+if QUARTER_ID not in registry:
+    register(
+        id=QUARTER_ID,
+        entry_point="hyperloop_env.envs.pod:QuarterSuspensionEnv",
+        vector_entry_point="hyperloop_env.envs.vector:QuarterSuspensionVectorEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )
+
+__all__ = ["POD_ID", "QUARTER_ID", "MAX_EPISODE_STEPS", "__version__"]

@@ -1,0 +1,6 @@
+"""Gymnasium environments of the pod and the quarter suspension."""
+
+from .pod import PodEnv, QuarterSuspensionEnv
+from .vector import PodVectorEnv, QuarterSuspensionVectorEnv
+
+__all__ = ["PodEnv", "QuarterSuspensionEnv", "PodVectorEnv", "QuarterSuspensionVectorEnv"]

@@ -1,0 +1,403 @@
+"""Batched simulation core shared by the single envs and the native vector envs.
+
+A :class:`SuspensionCore` holds B pods (B = 1 for a single env): their states,
+parameter rows, tracks, per-pod random generators, sensor-noise buffers and the
+arrays the compiled task step writes into. The single env and the vector env both
+drive it, so they run the same code and give the same trajectories for the same
+seeds (the vector env's pod i is seeded with ``seed + i``, as SyncVectorEnv does).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from .. import physics as ph
+from .. import tasks
+from .. import track as trk
+from ..params import ActuatorParams, QuarterParams, VehicleParams
+
+SCENARIOS = ("roughness", "bump_5mm", "step_1mm", "white_noise_1mm", "combined_sines")
+
+_NOISE_CHUNK = 64  # sensor noise is drawn in chunks of this many steps per pod
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """Reward weights and episode-end limits (see :mod:`hyperloop_env.tasks`)."""
+
+    acc_ref_m_s2: float = 1.0
+    effort_weight: float = 0.01
+    travel_weight: float = 0.1
+    gap_weight: float = 0.1
+    travel_limit_m: float = 0.04
+    min_gap_m: float = 0.005
+    weighting: str = "none"  # "none" or "wk"
+
+    def __post_init__(self):
+        for name in ("acc_ref_m_s2", "travel_limit_m", "min_gap_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+        for name in ("effort_weight", "travel_weight", "gap_weight"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.weighting not in ("none", "wk"):
+            raise ValueError(f"reward_weighting must be 'none' or 'wk', got {self.weighting!r}")
+
+
+def make_speed_profile(speed_m_s: float, speed_profile) -> Callable[[float], tuple[float, float]]:
+    """Speed reference ``t -> (V_ref, dV_ref/dt)``.
+
+    ``speed_profile`` is None (constant ``speed_m_s``), a pair ``(times_s, speeds_m_s)``
+    (piecewise linear, held after the last point), or a callable ``t -> V``.
+    """
+    if speed_profile is None:
+        v = float(speed_m_s)
+        return None, v
+    if callable(speed_profile):
+        fn = speed_profile
+
+        def prof(t, h=1e-4):
+            return float(fn(t)), (float(fn(t + h)) - float(fn(max(t - h, 0.0)))) / (t + h - max(t - h, 0.0))
+
+        return prof, float(fn(0.0))
+    times, speeds = (np.asarray(a, dtype=float) for a in speed_profile)
+    if times.ndim != 1 or times.shape != speeds.shape or times.size < 2 or np.any(np.diff(times) <= 0):
+        raise ValueError("speed_profile must be (times_s, speeds_m_s): 1-D, same length >= 2, increasing times")
+    if np.any(speeds <= 0) or not np.all(np.isfinite(speeds)):
+        raise ValueError(f"speed_profile speeds must be positive and finite, got {speeds}")
+    slopes = np.diff(speeds) / np.diff(times)
+
+    def prof(t):
+        if t >= times[-1]:
+            return float(speeds[-1]), 0.0
+        i = max(int(np.searchsorted(times, t, side="right")) - 1, 0)
+        return float(speeds[i] + slopes[i] * (t - times[i])), float(slopes[i])
+
+    return prof, float(speeds[0])
+
+
+class SuspensionCore:
+    """B quarter suspensions (``n_corners=1``) or 3-DOF pods (``n_corners=2``)."""
+
+    def __init__(
+        self,
+        n_corners: int,
+        batch: int,
+        *,
+        vehicle: VehicleParams | None = None,
+        quarter: QuarterParams | None = None,
+        actuators: str | ActuatorParams = "physical",
+        observe: str = "sensors",
+        linear: bool = False,
+        scenario: str = "roughness",
+        speed_m_s: float = 150.0,
+        speed_profile=None,
+        control_dt_s: float = 0.005,
+        substeps: int = 4,
+        episode_s: float = 5.0,
+        roughness_A_m: float = 1e-6,
+        roughness_form: str = "eq17",
+        domain_randomization: float = 0.0,
+        sensor_noise: float | None = 1.0,
+        sensor_delay_steps: int = 0,
+        task: TaskConfig | None = None,
+        parallel: bool = False,
+    ):
+        if n_corners not in (1, 2):
+            raise ValueError(f"n_corners must be 1 or 2, got {n_corners}")
+        if isinstance(actuators, str):
+            if actuators not in ("ideal", "physical"):
+                raise ValueError(f"actuators must be 'ideal' or 'physical', got {actuators!r}")
+            actuators = ActuatorParams(mode=actuators)
+        if not isinstance(actuators, ActuatorParams):
+            raise ValueError(f"actuators must be 'ideal', 'physical' or ActuatorParams, got {actuators!r}")
+        if observe not in ("sensors", "state"):
+            raise ValueError(f"observe must be 'sensors' or 'state', got {observe!r}")
+        if linear and n_corners == 2:
+            raise ValueError("linear=True is only offered for QuarterSuspension (the LTI model of eq. 10)")
+        check_scenario(scenario)
+        if not (control_dt_s > 0 and math.isfinite(control_dt_s)):
+            raise ValueError(f"control_dt_s must be > 0, got {control_dt_s!r}")
+        if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        if control_dt_s / substeps > 2.5e-3:
+            raise ValueError(
+                f"integration step control_dt_s/substeps = {control_dt_s / substeps:.4g} s is above 2.5 ms, "
+                "where RK4 goes unstable on the primary mode (-1015 rad/s); raise substeps"
+            )
+        if not (episode_s > 0 and math.isfinite(episode_s)):
+            raise ValueError(f"episode_s must be > 0, got {episode_s!r}")
+        if not (0.0 <= domain_randomization < 1.0):
+            raise ValueError(f"domain_randomization must be in [0, 1), got {domain_randomization!r}")
+        if not (isinstance(sensor_delay_steps, (int, np.integer)) and sensor_delay_steps >= 0):
+            raise ValueError(f"sensor_delay_steps must be an integer >= 0, got {sensor_delay_steps!r}")
+        if roughness_form not in ("eq17", "eq16"):
+            raise ValueError(f"roughness_form must be 'eq17' or 'eq16', got {roughness_form!r}")
+        self.n_corners = n_corners
+        self.batch = batch
+        self.vehicle = vehicle or VehicleParams()
+        self.quarter = quarter or QuarterParams()
+        if not isinstance(self.vehicle, VehicleParams):
+            raise ValueError(f"vehicle must be VehicleParams, got {vehicle!r}")
+        if not isinstance(self.quarter, QuarterParams):
+            raise ValueError(f"quarter must be QuarterParams, got {quarter!r}")
+        self.actuators = actuators
+        self.observe = observe
+        self.linear = linear
+        self.scenario = scenario
+        self.control_dt_s = float(control_dt_s)
+        self.substeps = int(substeps)
+        self.episode_s = float(episode_s)
+        self.max_steps = int(round(episode_s / control_dt_s))
+        self.roughness_A_m = float(roughness_A_m)
+        self.roughness_form = roughness_form
+        self.domain_randomization = float(domain_randomization)
+        self.task = task or TaskConfig()
+        self.parallel = parallel
+        self._profile, self.speed0 = make_speed_profile(speed_m_s, speed_profile)
+        if not (self.speed0 > 0 and math.isfinite(self.speed0)):
+            raise ValueError(f"speed_m_s must be > 0, got {speed_m_s!r}")
+        if speed_profile is None:
+            vmax = self.speed0
+        elif callable(speed_profile):
+            vmax = max(speed_profile(t) for t in np.linspace(0, self.episode_s, 200))
+        else:
+            vmax = float(np.max(speed_profile[1]))
+        self.track_length_m = vmax * self.episode_s * 1.1 + 30.0
+
+        state_obs = observe == "state"
+        self.n_obs = tasks.n_obs(n_corners, state_obs)
+        self.n_act = 2 * n_corners
+        self.n_state = 12 if n_corners == 2 else 5
+        self.nominal_params = self._param_row(1.0, 1.0, 1.0)
+
+        # sensor noise std per observation channel (state observations are exact)
+        if sensor_noise is None:
+            sensor_noise = 0.0
+        base = np.array(tasks.SENSOR_NOISE_CORNER * n_corners + (tasks.SENSOR_NOISE_POD_EXTRA if n_corners == 2 else ()))
+        if state_obs:
+            self.noise_std = np.zeros(self.n_obs)
+        elif np.ndim(sensor_noise) == 0:
+            if not (math.isfinite(float(sensor_noise)) and float(sensor_noise) >= 0):
+                raise ValueError(f"sensor_noise must be >= 0, got {sensor_noise!r}")
+            self.noise_std = base * float(sensor_noise)
+        else:
+            std = np.asarray(sensor_noise, dtype=float)
+            if std.shape != (self.n_obs,) or np.any(std < 0) or not np.all(np.isfinite(std)):
+                raise ValueError(f"sensor_noise must be a scale >= 0 or {self.n_obs} standard deviations >= 0")
+            self.noise_std = std
+        self._noisy = bool(np.any(self.noise_std > 0))
+
+        # task vector and optional Wk filter for the comfort term
+        t = np.zeros(tasks.N_TASK)
+        t[tasks.T_ACC_REF] = self.task.acc_ref_m_s2
+        t[tasks.T_W_EFFORT] = self.task.effort_weight
+        t[tasks.T_W_TRAVEL] = self.task.travel_weight
+        t[tasks.T_W_GAP] = self.task.gap_weight
+        t[tasks.T_TRAVEL_LIMIT] = self.task.travel_limit_m
+        t[tasks.T_MIN_GAP] = self.task.min_gap_m
+        t[tasks.T_STATE_OBS] = 1.0 if state_obs else 0.0
+        if self.task.weighting == "wk":
+            from ..criteria import weighting_sos
+
+            t[tasks.T_USE_WK] = 1.0
+            self.sos = np.ascontiguousarray(weighting_sos("wk", 1.0 / self.control_dt_s), dtype=float)
+        else:
+            self.sos = tasks.identity_sos()
+        self.task_vec = t
+
+        B = batch
+        self.layout = lay = tasks.make_layout(self.n_state, ph.n_signals(n_corners), self.n_obs)
+        self.fb = np.zeros((B, int(lay[-1])))  # packed per-pod floats, see tasks.make_layout
+
+        def cols(k, n=None):
+            o = int(lay[k])
+            return self.fb[:, o] if n is None else self.fb[:, o : o + n]
+
+        self.states = cols(tasks.L_STATE, self.n_state)
+        if n_corners == 2:
+            self.vref, self.dvref = cols(tasks.L_A), cols(tasks.L_B)
+            self.pos = np.zeros(B)  # unused: the pod's position is a state
+        else:
+            self.pos, self.vref = cols(tasks.L_A), cols(tasks.L_B)
+            self.dvref = np.zeros(B)
+        self.sig = cols(tasks.L_SIG, ph.n_signals(n_corners))
+        self.raw = cols(tasks.L_RAW, self.n_obs)
+        self.reward = cols(tasks.L_REWARD)
+        self.terms = cols(tasks.L_TERMS, 4)
+        self.x0s = cols(tasks.L_X0)
+        self.dxs = cols(tasks.L_DX)
+        self.params = np.tile(self.nominal_params, (B, 1))
+        self.vref[:] = self.speed0
+        self.time_s = np.zeros(B)
+        self.elapsed = np.zeros(B, dtype=np.int64)
+        self.work = ph.make_work(B)
+        self.wk = np.zeros((B, n_corners, self.sos.shape[0], 2))
+        self.hist = np.zeros((B, sensor_delay_steps + 1, self.n_obs))
+        self.ib = np.zeros((B, 2), dtype=np.int64)  # [steps since reset (delay ring), status]
+        self.steps = self.ib[:, 0]
+        self.status = self.ib[:, 1]
+        self.obs = np.zeros((B, self.n_obs), dtype=np.float32)
+        self.noise = np.zeros((B, _NOISE_CHUNK, self.n_obs))
+        self.noise_k = np.zeros(B, dtype=np.int64)
+        self._zero_noise = np.zeros((B, self.n_obs))
+        self._arange = np.arange(B)
+        self.actions = np.zeros((B, self.n_act))
+        n_grid = int(math.ceil(self.track_length_m / 0.25)) + 4
+        self.grids = np.zeros((B, n_grid))
+        self.dxs[:] = 1.0
+        self.feats = np.zeros((B, trk.MAX_FEATURES, 4))
+        self.tracks: list[trk.TrackProfile] = [trk.flat()] * B
+        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
+        if n_corners == 2:
+            self._step_fn = tasks.pod_task_step_parallel if parallel else tasks.pod_task_step_serial
+        else:
+            self._step_fn = tasks.quarter_task_step_parallel if parallel else tasks.quarter_task_step_serial
+
+    # ------------------------------------------------------------------ helpers
+    def _param_row(self, f_mp, f_ms, f_ll):
+        if self.n_corners == 2:
+            v = dataclasses.replace(self.vehicle, corner=self.vehicle.corner.scaled(f_mp, 1.0, f_ll),
+                                    body_mass_kg=self.vehicle.body_mass_kg * f_ms)
+            return ph.pod_param_vector(v, self.actuators)
+        return ph.quarter_param_vector(self.quarter.scaled(f_mp, f_ms, f_ll), self.actuators, linear=self.linear)
+
+    def make_track(self, scenario: str, rng: np.random.Generator) -> trk.TrackProfile:
+        """The track of ``scenario`` for one episode, drawn from ``rng``."""
+        check_scenario(scenario)
+        length = self.track_length_m
+        v = self.speed0
+        if scenario == "roughness":
+            return trk.roughness(rng, length, roughness_A_m=self.roughness_A_m, speed_m_s=v, form=self.roughness_form)
+        if scenario == "bump_5mm":
+            return trk.bump(5e-3, 15.0, 15.0)
+        if scenario == "step_1mm":
+            return trk.step(1e-3, 15.0)
+        if scenario == "white_noise_1mm":
+            return trk.white_noise(rng, length, peak_m=1e-3, speed_m_s=v)
+        return trk.sines([2e-3, 1e-3], [0.05, 9.0], speed_m_s=v)
+
+    def set_track(self, i: int, track: trk.TrackProfile):
+        if not isinstance(track, trk.TrackProfile):
+            raise ValueError(f"track must be a hyperloop_env.track.TrackProfile, got {type(track).__name__}")
+        n = track.grid.size
+        if n > self.grids.shape[1]:
+            raise ValueError(f"track grid has {n} samples; at most {self.grids.shape[1]} fit this env")
+        self.grids[i, :n] = track.grid
+        self.grids[i, n:] = track.grid[-1]
+        self.x0s[i] = track.x0_m
+        self.dxs[i] = track.dx_m
+        self.feats[i] = track.features
+        self.tracks[i] = track
+
+    def seed(self, i: int, seed):
+        self.rngs[i] = seeding.np_random(seed)[0]
+
+    def _refill_noise(self, i):
+        if self._noisy:
+            self.noise[i] = self.rngs[i].standard_normal((_NOISE_CHUNK, self.n_obs)) * self.noise_std
+        self.noise_k[i] = 0
+
+    # ------------------------------------------------------------------ API
+    def reset_one(self, i: int, scenario: str | None = None, track: trk.TrackProfile | None = None):
+        """Reset pod ``i``: new parameters (domain randomisation), new track, equilibrium state."""
+        rng = self.rngs[i]
+        if self.domain_randomization > 0:
+            f = 1.0 + rng.uniform(-self.domain_randomization, self.domain_randomization, size=3)
+            self.params[i] = self._param_row(*f)
+        else:
+            self.params[i] = self.nominal_params
+        if track is None:
+            track = self.make_track(scenario or self.scenario, rng)
+        self.set_track(i, track)
+        self.states[i] = 0.0
+        self.time_s[i] = 0.0
+        self.elapsed[i] = 0
+        self.pos[i] = 0.0
+        if self._profile is None:
+            self.vref[i], self.dvref[i] = self.speed0, 0.0
+        else:
+            self.vref[i], self.dvref[i] = self._profile(0.0)
+        if self.n_corners == 2:
+            self.states[i, 1] = self.vref[i]
+        self.wk[i] = 0.0
+        self.steps[i] = 0
+        # observation of the initial state: a zero-length step with a zero action computes the signals
+        self.actions[i] = 0.0
+        idx = slice(i, i + 1)
+        self._call(idx, 0.0, self._zero_noise[idx])
+        self._refill_noise(i)
+        self.obs[i] = self.raw[i] + self.noise[i, 0]
+        self.noise_k[i] = 1
+        self.hist[i, :, :] = self.obs[i]
+        self.steps[i] = 0
+        self.wk[i] = 0.0
+        self.reward[i] = 0.0
+        self.terms[i] = 0.0
+        self.status[i] = 0
+
+    def _call(self, idx, dt, noise):
+        if idx == slice(None):
+            self._step_fn(self.fb, self.layout, self.actions, self.params, self.grids, self.feats, self.work,
+                          self.task_vec, self.sos, self.wk, noise, self.hist, self.ib, self.obs, dt, self.substeps)
+        else:
+            self._step_fn(self.fb[idx], self.layout, self.actions[idx], self.params[idx], self.grids[idx],
+                          self.feats[idx], self.work[idx], self.task_vec, self.sos, self.wk[idx], noise,
+                          self.hist[idx], self.ib[idx], self.obs[idx], dt, self.substeps)
+
+    def step(self, active: np.ndarray | None = None) -> bool:
+        """Advance every pod (or those in the boolean mask ``active``) by one control step.
+
+        Uses ``self.actions``; returns False if an active pod's action was not finite
+        (that pod is then left as it was). Inactive pods must carry NaN actions.
+        """
+        noise = self._next_noise_batch(active) if self._noisy else self._zero_noise
+        self._call(slice(None), self.control_dt_s, noise)
+        if self.batch == 1 and active is None and self._profile is None:  # single-env fast path
+            if self.status[0] < 0:
+                return False
+            self.elapsed[0] += 1
+            self.time_s[0] = self.elapsed[0] * self.control_dt_s
+            return True
+        if active is None:
+            if self.status.min() < 0:
+                return False
+            self.elapsed += 1
+        else:
+            if (self.status[active] < 0).any():
+                return False
+            self.elapsed += active
+        self.time_s = self.elapsed * self.control_dt_s
+        if self._profile is not None:
+            for i in range(self.batch):
+                self.vref[i], self.dvref[i] = self._profile(float(self.time_s[i]))
+        return True
+
+    def _next_noise_batch(self, active=None):
+        if self.batch == 1:  # single env: a basic slice is ~10x cheaper than fancy indexing
+            k = int(self.noise_k[0])
+            rows = self.noise[:, k]
+            if k + 1 >= _NOISE_CHUNK:
+                rows = rows.copy()
+                self._refill_noise(0)
+            else:
+                self.noise_k[0] = k + 1 if active is None else k + int(active[0])
+            return rows
+        rows = self.noise[self._arange, self.noise_k]
+        self.noise_k += 1 if active is None else active
+        if self.noise_k.max() >= _NOISE_CHUNK:
+            for i in np.flatnonzero(self.noise_k >= _NOISE_CHUNK):
+                self._refill_noise(int(i))
+        return rows
+
+
+def check_scenario(scenario):
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")

@@ -1,0 +1,301 @@
+"""Single Gymnasium environments: the 3-DOF pod and the quarter suspension."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .. import physics as ph
+from .. import tasks
+from ..params import ActuatorParams, QuarterParams, VehicleParams
+from .core import SCENARIOS, SuspensionCore, TaskConfig, check_scenario
+
+_NC = ph.N_CSIG
+
+#: constructor arguments shared by all envs (anything else is rejected, by name)
+COMMON_KWARGS = (
+    "actuators", "observe", "scenario", "speed_m_s", "speed_profile", "control_dt_s", "substeps", "episode_s",
+    "roughness_A_m", "roughness_form", "domain_randomization", "sensor_noise", "sensor_delay_steps",
+    "reward_weighting", "acc_ref_m_s2", "effort_weight", "travel_weight", "gap_weight", "travel_limit_m",
+    "min_gap_m", "render_mode",
+)
+
+
+def split_kwargs(kwargs: dict, n_corners: int) -> tuple[dict, TaskConfig]:
+    """Validate env kwargs; return (core kwargs, task config). Unknown names raise TypeError naming them."""
+    allowed = set(COMMON_KWARGS) | ({"vehicle"} if n_corners == 2 else {"quarter", "linear"})
+    unknown = sorted(set(kwargs) - allowed)
+    if unknown:
+        raise TypeError(f"unknown argument(s) {unknown}; accepted: {sorted(allowed)}")
+    kw = dict(kwargs)
+    kw.pop("render_mode", None)
+    task = TaskConfig(
+        acc_ref_m_s2=kw.pop("acc_ref_m_s2", 1.0),
+        effort_weight=kw.pop("effort_weight", 0.01),
+        travel_weight=kw.pop("travel_weight", 0.1),
+        gap_weight=kw.pop("gap_weight", 0.1),
+        travel_limit_m=kw.pop("travel_limit_m", 0.04),
+        min_gap_m=kw.pop("min_gap_m", 0.005),
+        weighting=kw.pop("reward_weighting", "none"),
+    )
+    return kw, task
+
+
+def build_info(sig: np.ndarray, n_corners: int, time_s, terms: np.ndarray, status) -> dict:
+    """``info`` of one pod from its signal row (copied, so later steps cannot change it)."""
+    s = sig.copy()
+    c = s[: n_corners * _NC].reshape(n_corners, _NC)
+    v = s[n_corners * _NC :]
+    return {
+        "body_acc_m_s2": c[:, ph.S_BODY_ACC],
+        "primary_acc_m_s2": c[:, ph.S_PRIM_ACC],
+        "air_gap_m": c[:, ph.S_GAP],
+        "track_m": c[:, ph.S_TRACK],
+        "suspension_travel_m": c[:, ph.S_TRAVEL],
+        "actuator_force_N": c[:, ph.S_ACT],
+        "damper_force_N": c[:, ph.S_DAMP],
+        "actuator_power_W": c[:, ph.S_POWER],
+        "pitch_rad": float(v[0]),
+        "speed_m_s": float(v[2]),
+        "position_m": float(v[3]),
+        "time_s": float(time_s),
+        "reward_terms": {"comfort": float(terms[0]), "effort": float(terms[1]), "travel": float(terms[2]),
+                         "gap": float(terms[3])},
+        "termination": tasks.TERMINATION_REASONS[int(status)],
+    }
+
+
+class _SuspensionEnv(gym.Env):
+    """Common machinery; see :class:`PodEnv` for the manual."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    n_corners = 2
+
+    def __init__(self, **kwargs):
+        render_mode = kwargs.get("render_mode")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        core_kw, task = split_kwargs(kwargs, self.n_corners)
+        self._kwargs = dict(kwargs)
+        self.core = SuspensionCore(self.n_corners, 1, task=task, **core_kw)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.core.n_act,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.core.n_obs,), dtype=np.float32)
+        self.control_dt_s = self.core.control_dt_s
+        self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.control_dt_s)))
+        self.observation_labels = tasks.observation_labels(self.n_corners, self.core.observe == "state")
+        self._act = self.core.actions[0]
+        self._renderer = None
+        self._needs_reset = True
+
+    # Gymnasium API -------------------------------------------------------------
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.core.rngs[0] = self.np_random
+        scenario, track = None, None
+        if options:
+            unknown = sorted(set(options) - {"scenario", "track"})
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['scenario', 'track']")
+            scenario = options.get("scenario")
+            if scenario is not None:
+                check_scenario(scenario)
+                self.core.scenario = scenario
+            track = options.get("track")
+        self.core.reset_one(0, scenario=scenario, track=track)
+        self._needs_reset = False
+        info = build_info(self.core.sig[0], self.n_corners, 0.0, self.core.terms[0], 0)
+        return self.core.obs[0].copy(), info
+
+    def step(self, action):
+        a = np.asarray(action)
+        if a.shape != self._act.shape:
+            raise ValueError(f"action must have shape {self._act.shape}, got {a.shape}")
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"action must be numeric, got dtype {a.dtype}")
+        self._act[:] = a
+        core = self.core
+        if not core.step():
+            raise ValueError(f"action contains NaN or inf: {a!r}")
+        status = int(core.status[0])
+        if self.render_mode == "human":  # pragma: no cover - no human mode yet
+            self.render()
+        return (
+            core.obs[0].copy(),
+            float(core.reward[0]),
+            status > 0,
+            False,
+            build_info(core.sig[0], self.n_corners, core.time_s[0], core.terms[0], status),
+        )
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' to make()")
+            return None
+        from ..render import render_frame
+
+        return render_frame(self)
+
+    def close(self):
+        self._renderer = None
+
+    # convenience ---------------------------------------------------------------
+    @property
+    def track(self):
+        """The current episode's :class:`~hyperloop_env.track.TrackProfile`."""
+        return self.core.tracks[0]
+
+    @property
+    def physics_state(self) -> np.ndarray:
+        """Copy of the physics state (``physics.POD_STATE`` or ``QUARTER_STATE``)."""
+        return self.core.states[0].copy()
+
+
+class PodEnv(_SuspensionEnv):
+    """Nonlinear 3-DOF Hyperloop pod on Inductrack magnetic levitation.
+
+    ## Description
+    A planar pod (surge X, heave z_c, pitch θ) on two corners, front and rear,
+    L apart (default L = 2√(I_θ/m) = 0.637 m, where the corners decouple). Each corner
+    has a primary mass m_p = 50 kg on the nonlinear Inductrack lift of eq. 1a (the
+    "magnetic spring" of eq. 9 when linearised), a secondary spring k_s and damper b_s
+    to the body (Table 2), a primary actuator and a semi-active damper. The pod runs
+    at 150 m/s over a guideway whose roughness is drawn from the PSD of eq. 17
+    (A/Ω², A = 1e-6 m). The task is ride comfort: keep the body's vertical
+    acceleration small without hitting the guideway. Displacements are perturbations
+    about equilibrium, z up, θ positive nose up; corner 0 is the front.
+    See ``docs/model.md`` for the equations and the resolution of the paper's gaps.
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``; out-of-range values are clipped.
+
+    | idx | action | unit after scaling |
+    |-----|--------|--------------------|
+    | 0 | front primary actuator force, ×F_max | N |
+    | 1 | front damper command: force b_s·v ± ×F_d | N |
+    | 2 | rear primary actuator force | N |
+    | 3 | rear damper command | N |
+
+    The all-zeros action is exactly the passive suspension of Table 2 (actuator off,
+    damper at b_s). ``actuators="physical"`` (default): F_max = 5 kN with a 30 Hz
+    first-order lag; the damper realises the commanded force projected onto the
+    dissipative set {c·v : 5e3 ≤ c ≤ 2e5 N s/m}. ``actuators="ideal"``: F_max = 50 kN,
+    no lag, any damper force (the paper's ideal actuators). F_d = 20 kN in both.
+
+    ## Observation Space
+    ``Box(-inf, inf, float32)``, SI units. ``observe="sensors"`` (default, 12 values,
+    with Gaussian noise and an optional delay):
+
+    | idx | observation | unit | noise std |
+    |-----|-------------|------|-----------|
+    | 0 / 5 | air gap deviation h − h0, front / rear | m | 1e-5 |
+    | 1 / 6 | suspension travel z_s − z_p | m | 1e-5 |
+    | 2 / 7 | suspension travel rate | m/s | 1e-3 |
+    | 3 / 8 | body vertical acceleration at the corner | m/s² | 1e-2 |
+    | 4 / 9 | primary (magnet) vertical acceleration | m/s² | 1e-2 |
+    | 10 | pitch rate | rad/s | 1e-4 |
+    | 11 | speed deviation V − V_ref | m/s | 1e-2 |
+
+    ``observe="state"`` (13 values, exact): per corner (front 0–5, rear 6–11)
+    ``z_p [m], ż_p [m/s], z_s [m], ż_s [m/s], z_t [m] (track under the corner),
+    F_a [N] (actuator force)``, then 12: ``V − V_ref [m/s]``.
+    ``env.unwrapped.observation_labels`` lists (name, unit) for each index.
+
+    ## Rewards
+    ``r = −(ā/a_ref)² − w_u⟨(F_a/F_max)²⟩ − w_x⟨(Δ/Δ_max)²⟩ − w_h⟨((h−h0)/(h0−h_min))²⟩``,
+    averages over the corners; ā is the body acceleration (``reward_weighting="none"``)
+    or its ISO 2631-1 Wk-weighted value (``"wk"``). Defaults a_ref = 1 m/s²,
+    w_u = 0.01, w_x = 0.1, w_h = 0.1. The four terms are in ``info["reward_terms"]``.
+
+    ## Starting State
+    Static equilibrium (all perturbations zero) at V = V_ref(0); the random roughness
+    fades in over the first 20 m, so nothing jumps at t = 0. Each reset draws a new
+    track (and, with ``domain_randomization``, new m_p, m_s, Λ_L) from the env's
+    seeded generator.
+
+    ## Episode End
+    Terminated on contact (air gap ≤ ``min_gap_m`` = 5 mm at either corner, reason
+    ``"contact"``), on the suspension travel limit (|z_s − z_p| ≥ ``travel_limit_m``
+    = 40 mm, ``"travel_limit"``) or on a non-finite state (``"non_finite"``);
+    ``info["termination"]`` says which. Truncated by the time limit
+    (``max_episode_steps`` = 1000: 5 s at 200 Hz).
+
+    ## Arguments
+
+    | argument | default | meaning |
+    |----------|---------|---------|
+    | actuators | "physical" | "physical", "ideal", or an ActuatorParams |
+    | observe | "sensors" | "sensors" or "state" |
+    | scenario | "roughness" | one of roughness, bump_5mm, step_1mm, white_noise_1mm, combined_sines |
+    | speed_m_s | 150.0 | constant speed reference |
+    | speed_profile | None | (times_s, speeds_m_s) piecewise linear, or a callable t -> V |
+    | control_dt_s / substeps | 0.005 / 4 | control step; RK4 substeps per control step |
+    | episode_s | 5.0 | episode length used to size the track (set max_episode_steps to match) |
+    | roughness_A_m / roughness_form | 1e-6 / "eq17" | roughness level; "eq17" (A/Ω²) or "eq16" (literal) |
+    | domain_randomization | 0.0 | ±fraction on m_p, m_s, Λ_L drawn per reset (paper: 0.2) |
+    | sensor_noise | 1.0 | scale on the noise stds above, or an array of stds; 0 = exact |
+    | sensor_delay_steps | 0 | sensor delay in control steps |
+    | reward_weighting | "none" | "none" or "wk" (ISO 2631-1) |
+    | acc_ref_m_s2, effort_weight, travel_weight, gap_weight | 1, 0.01, 0.1, 0.1 | reward |
+    | travel_limit_m, min_gap_m | 0.04, 0.005 | episode-end limits |
+    | vehicle | VehicleParams() | physical parameters |
+    | render_mode | None | "rgb_array" |
+
+    ``reset(options={"scenario": name})`` switches scenario; ``options={"track": TrackProfile}``
+    runs a given track.
+
+    ## Example
+    >>> import gymnasium as gym
+    >>> import hyperloop_env  # registers the ids
+    >>> env = gym.make("hyperloop_env/HyperloopPod-v0", actuators="ideal")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    n_corners = 2
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+
+
+class QuarterSuspensionEnv(_SuspensionEnv):
+    """One corner: the 2-DOF quarter suspension of eq. 10 (``linear=True``: the LTI model).
+
+    ## Description
+    Primary mass m_p on the Inductrack lift (nonlinear, eq. 1a; ``linear=True`` uses the
+    magnetic spring k_m* of eq. 9), body mass m_s on k_s and b_s (Table 2), at a given
+    speed over the track. Same conventions, scenarios, actuators, rewards and episode
+    end as :class:`PodEnv`, with one corner.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: 0 primary actuator force, 1 damper command (see PodEnv).
+
+    ## Observation Space
+    ``observe="sensors"`` (5): air gap deviation [m], suspension travel [m], travel
+    rate [m/s], body acceleration [m/s²], primary acceleration [m/s²].
+    ``observe="state"`` (6): z_p [m], ż_p [m/s], z_s [m], ż_s [m/s], z_t [m], F_a [N].
+
+    ## Rewards, Starting State, Episode End
+    As :class:`PodEnv`.
+
+    ## Arguments
+    As :class:`PodEnv`, with ``quarter`` (QuarterParams) instead of ``vehicle``, and
+    ``linear`` (False).
+
+    ## Example
+    >>> env = gym.make("hyperloop_env/QuarterSuspension-v0", linear=True, observe="state")
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    n_corners = 1
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)

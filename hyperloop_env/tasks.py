@@ -1,0 +1,292 @@
+"""Task layer: observation, reward and termination as small pure (compiled) functions.
+
+The Env classes own the random generator, time, spaces, rendering and bookkeeping;
+the physics lives in :mod:`hyperloop_env.physics`. This module joins the two into a
+fused batched "task step" so that one compiled call per control step does physics,
+observation, reward and termination for one pod or a thousand: a Python loop over
+those pieces would cost more than the physics itself.
+
+Reward (per step)
+-----------------
+``r = −(ā/a_ref)² − w_u ⟨(F_a/F_max)²⟩ − w_x ⟨(Δ/Δ_max)²⟩ − w_h ⟨((h−h0)/(h0−h_min))²⟩``
+with ``ā²`` the mean over corners of the squared body acceleration (raw, or ISO 2631
+Wk-weighted when ``weighting="wk"``), Δ the suspension travel and h the air gap.
+
+Termination codes: 0 running, 1 contact (gap ≤ h_min), 2 suspension travel limit,
+3 non-finite state; −1 means the action was not finite (nothing was advanced).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .physics import (
+    N_CSIG,
+    P_H0,
+    P_FMAX,
+    P_L,
+    S_BODY_ACC,
+    S_BODY_Z,
+    S_GAP,
+    S_PRIM_ACC,
+    S_TRACK,
+    S_TRAVEL,
+    S_TRAVEL_RATE,
+    _pod_advance,
+    _quarter_advance,
+)
+
+# task parameter layout
+T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS = range(8)
+N_TASK = 8
+
+TERMINATION_REASONS = {0: None, 1: "contact", 2: "travel_limit", 3: "non_finite", -1: "invalid_action"}
+REWARD_TERMS = ("comfort", "effort", "travel", "gap")
+
+SENSOR_CHANNELS_CORNER = (
+    ("air_gap_deviation", "m"),
+    ("suspension_travel", "m"),
+    ("suspension_travel_rate", "m/s"),
+    ("body_acceleration", "m/s^2"),
+    ("primary_acceleration", "m/s^2"),
+)
+STATE_CHANNELS_CORNER = (
+    ("z_p", "m"),
+    ("zdot_p", "m/s"),
+    ("z_s", "m"),
+    ("zdot_s", "m/s"),
+    ("z_t", "m"),
+    ("actuator_force", "N"),
+)
+
+#: default sensor noise standard deviations, per channel (corner block), SI units
+SENSOR_NOISE_CORNER = (1e-5, 1e-5, 1e-3, 1e-2, 1e-2)
+SENSOR_NOISE_POD_EXTRA = (1e-4, 1e-2)  # pitch rate [rad/s], speed [m/s]
+
+
+def observation_labels(n_corners: int, state: bool) -> list[tuple[str, str]]:
+    """Names and units of each observation index."""
+    corners = ["front", "rear"] if n_corners == 2 else [""]
+    block = STATE_CHANNELS_CORNER if state else SENSOR_CHANNELS_CORNER
+    labels = []
+    for c in corners:
+        for name, unit in block:
+            labels.append((f"{name}_{c}" if c else name, unit))
+    if n_corners == 2:
+        if not state:
+            labels.append(("pitch_rate", "rad/s"))
+        labels.append(("speed_deviation", "m/s"))
+    return labels
+
+
+def n_obs(n_corners: int, state: bool) -> int:
+    return len(observation_labels(n_corners, state))
+
+
+@numba.njit(cache=True)
+def _sos_filter(sos, zi, x):
+    """One sample through second-order sections (transposed direct form II), state zi (n_sec, 2)."""
+    y = x
+    for s in range(sos.shape[0]):
+        b0, b1, b2, a0, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 3], sos[s, 4], sos[s, 5]
+        out = (b0 * y + zi[s, 0]) / a0
+        zi[s, 0] = (b1 * y - a1 * out) / a0 + zi[s, 1]
+        zi[s, 1] = (b2 * y - a2 * out) / a0
+        y = out
+    return y
+
+
+@numba.njit(cache=True)
+def _finite_row(a):
+    for j in range(a.shape[0]):
+        if not math.isfinite(a[j]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _reward_and_status(sig, p, task, n_c, sos, wk, terms):
+    """Reward terms (into ``terms``) and the termination code of one pod after a step."""
+    acc2 = 0.0
+    eff = 0.0
+    trav = 0.0
+    gapd = 0.0
+    status = 0
+    h0 = p[P_H0]
+    gap_scale = h0 - task[T_MIN_GAP]
+    for c in range(n_c):
+        o = c * N_CSIG
+        a = sig[o + S_BODY_ACC]
+        if task[T_USE_WK] != 0.0:
+            a = _sos_filter(sos, wk[c], a)
+        acc2 += a * a
+        fa = sig[o + 6] / p[P_FMAX]
+        eff += fa * fa
+        tr = sig[o + S_TRAVEL] / task[T_TRAVEL_LIMIT]
+        trav += tr * tr
+        gd = (sig[o + S_GAP] - h0) / gap_scale
+        gapd += gd * gd
+        if sig[o + S_GAP] <= task[T_MIN_GAP]:
+            status = 1
+        elif abs(sig[o + S_TRAVEL]) >= task[T_TRAVEL_LIMIT] and status == 0:
+            status = 2
+    ar = task[T_ACC_REF]
+    terms[0] = -acc2 / n_c / (ar * ar)
+    terms[1] = -task[T_W_EFFORT] * eff / n_c
+    terms[2] = -task[T_W_TRAVEL] * trav / n_c
+    terms[3] = -task[T_W_GAP] * gapd / n_c
+    return terms[0] + terms[1] + terms[2] + terms[3], status
+
+
+@numba.njit(cache=True)
+def _observe_quarter(y, sig, p, vref, state_obs, out):
+    if state_obs:
+        out[0] = y[0]
+        out[1] = y[1]
+        out[2] = y[2]
+        out[3] = y[3]
+        out[4] = sig[S_TRACK]
+        out[5] = y[4]
+    else:
+        out[0] = sig[S_GAP] - p[P_H0]
+        out[1] = sig[S_TRAVEL]
+        out[2] = sig[S_TRAVEL_RATE]
+        out[3] = sig[S_BODY_ACC]
+        out[4] = sig[S_PRIM_ACC]
+
+
+@numba.njit(cache=True)
+def _observe_pod(y, sig, p, vref, state_obs, out):
+    L2 = 0.5 * p[P_L]
+    k = 0
+    for c in range(2):
+        o = c * N_CSIG
+        if state_obs:
+            sgn = 1.0 if c == 0 else -1.0
+            out[k + 0] = y[6 + 2 * c]
+            out[k + 1] = y[7 + 2 * c]
+            out[k + 2] = sig[o + S_BODY_Z]
+            out[k + 3] = y[3] + sgn * L2 * y[5]
+            out[k + 4] = sig[o + S_TRACK]
+            out[k + 5] = y[10 + c]
+            k += 6
+        else:
+            out[k + 0] = sig[o + S_GAP] - p[P_H0]
+            out[k + 1] = sig[o + S_TRAVEL]
+            out[k + 2] = sig[o + S_TRAVEL_RATE]
+            out[k + 3] = sig[o + S_BODY_ACC]
+            out[k + 4] = sig[o + S_PRIM_ACC]
+            k += 5
+    v = 2 * N_CSIG
+    if not state_obs:
+        out[k] = sig[v + 1]
+        k += 1
+    out[k] = y[1] - vref
+
+
+@numba.njit(cache=True)
+def _emit(b, raw, noise, hist, ib, obs):
+    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one."""
+    D1 = hist.shape[1]
+    slot = ib[b, 0] % D1
+    for j in range(raw.shape[0]):
+        hist[b, slot, j] = raw[j] + noise[j]
+    read = (ib[b, 0] + 1) % D1  # the oldest entry (D steps ago)
+    for j in range(raw.shape[0]):
+        obs[b, j] = hist[b, read, j]
+    ib[b, 0] += 1
+
+
+# Layout of the packed per-pod float buffer ``fb`` (one row per pod). Packing the
+# per-pod arrays into one buffer keeps the compiled call to ~16 arguments: numba's
+# dispatch costs ~85 ns per array argument, which matters at ~10 µs per env step.
+L_STATE, L_A, L_B, L_SIG, L_RAW, L_REWARD, L_TERMS, L_X0, L_DX, L_NSTATE, L_NSIG, L_NOBS = range(12)
+
+
+def make_layout(n_state: int, n_sig: int, n_obs: int) -> np.ndarray:
+    """Column offsets of the packed buffer: [state | a | b | signals | raw obs | reward | terms(4) | x0 | dx]."""
+    o_state = 0
+    o_a = o_state + n_state
+    o_b = o_a + 1
+    o_sig = o_b + 1
+    o_raw = o_sig + n_sig
+    o_rew = o_raw + n_obs
+    o_terms = o_rew + 1
+    o_x0 = o_terms + 4
+    o_dx = o_x0 + 1
+    return np.array([o_state, o_a, o_b, o_sig, o_raw, o_rew, o_terms, o_x0, o_dx, n_state, n_sig, n_obs, o_dx + 1],
+                    dtype=np.int64)
+
+
+def _make_task_steps(parallel):
+    rng_ = numba.prange if parallel else range
+
+    def pod_task_step(fb, lay, actions, params, grids, feats, work, task, sos, wk, noise, hist, ib, obs, dt, nsub):
+        """Physics + reward + termination + observation for B pods; per-pod column ``a`` = V_ref, ``b`` = dV_ref/dt."""
+        S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
+        ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
+        for b in rng_(fb.shape[0]):
+            row = fb[b]
+            if not _finite_row(actions[b]):
+                ib[b, 1] = -1
+                continue
+            y = row[S0:S0 + ns]
+            sig = row[G0:G0 + ng]
+            vref = row[lay[L_A]]
+            dvref = row[lay[L_B]]
+            _pod_advance(y, vref, dvref, actions[b], params[b], grids[b], row[lay[L_X0]], row[lay[L_DX]], feats[b],
+                         dt, nsub, sig, work[b])
+            if not _finite_row(y):
+                ib[b, 1] = 3
+                row[lay[L_REWARD]] = 0.0
+                continue
+            r, st = _reward_and_status(sig, params[b], task, 2, sos, wk[b], row[T0:T0 + 4])
+            row[lay[L_REWARD]] = r
+            ib[b, 1] = st
+            raw = row[R0:R0 + no]
+            _observe_pod(y, sig, params[b], vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
+            _emit(b, raw, noise[b], hist, ib, obs)
+
+    def quarter_task_step(fb, lay, actions, params, grids, feats, work, task, sos, wk, noise, hist, ib, obs, dt, nsub):
+        """As pod_task_step for quarter suspensions; column ``a`` = position [m], ``b`` = speed [m/s]."""
+        S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
+        ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
+        for b in rng_(fb.shape[0]):
+            row = fb[b]
+            if not _finite_row(actions[b]):
+                ib[b, 1] = -1
+                continue
+            y = row[S0:S0 + ns]
+            sig = row[G0:G0 + ng]
+            speed = row[lay[L_B]]
+            row[lay[L_A]] = _quarter_advance(y, row[lay[L_A]], speed, actions[b, 0], actions[b, 1], params[b],
+                                             grids[b], row[lay[L_X0]], row[lay[L_DX]], feats[b], dt, nsub, sig,
+                                             work[b])
+            if not _finite_row(y):
+                ib[b, 1] = 3
+                row[lay[L_REWARD]] = 0.0
+                continue
+            r, st = _reward_and_status(sig, params[b], task, 1, sos, wk[b], row[T0:T0 + 4])
+            row[lay[L_REWARD]] = r
+            ib[b, 1] = st
+            raw = row[R0:R0 + no]
+            _observe_quarter(y, sig, params[b], speed, task[T_STATE_OBS] != 0.0, raw)
+            _emit(b, raw, noise[b], hist, ib, obs)
+
+    return pod_task_step, quarter_task_step
+
+
+_p, _q = _make_task_steps(False)
+pod_task_step_serial = numba.njit(cache=True)(_p)
+quarter_task_step_serial = numba.njit(cache=True)(_q)
+_p, _q = _make_task_steps(True)
+pod_task_step_parallel = numba.njit(cache=True, parallel=True)(_p)
+quarter_task_step_parallel = numba.njit(cache=True, parallel=True)(_q)
+
+
+def identity_sos() -> np.ndarray:
+    """A pass-through filter (used when the reward is not frequency weighted)."""
+    return np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
