@@ -1,0 +1,191 @@
+"""Tests for hyperloop_env.criteria: comfort curves, weightings, Sperling, peaks."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from hyperloop_env import criteria
+from hyperloop_env.criteria import ComfortCurve
+
+
+# --- ISO 2631-1 Wk / EN 12299 Wb -------------------------------------------
+
+WK_CHECK = {1.0: 0.482, 4.0: 0.967, 6.3: 1.054, 20.0: 0.636}  # REFERENCE.md §4
+
+
+@pytest.mark.parametrize("f_hz, expected", sorted(WK_CHECK.items()))
+def test_wk_magnitude_check_values(f_hz, expected):
+    assert criteria.weighting_magnitude(f_hz, "wk") == pytest.approx(expected, abs=0.005)
+
+
+def test_wk_transfer_function_matches_magnitude():
+    sys = criteria.iso2631_wk_tf()
+    f = np.array(sorted(WK_CHECK))
+    h = np.asarray(sys(2j * np.pi * f)).reshape(-1)
+    np.testing.assert_allclose(np.abs(h), [WK_CHECK[x] for x in f], atol=0.005)
+    assert sys.ninputs == 1 and sys.noutputs == 1 and sys.isctime()
+
+
+def test_wb_shape():
+    # K = 0.4 plateau between the band-limiting high-pass and the upward step,
+    # and a gain near 1 over the 5-12 Hz range where the step has settled.
+    assert criteria.weighting_magnitude(1.0, "wb") == pytest.approx(0.4, abs=0.02)
+    mid = criteria.weighting_magnitude(np.array([6.3, 8.0, 10.0]), "wb")
+    assert np.all((mid > 0.95) & (mid < 1.1))
+    h = np.asarray(criteria.en12299_wb_tf()(2j * np.pi * 8.0)).reshape(-1)
+    assert abs(h[0]) == pytest.approx(criteria.weighting_magnitude(8.0, "wb"), rel=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["wk", "wb"])
+def test_digital_weighting_matches_analytic_at_200hz(kind):
+    fs = 200.0
+    f = np.linspace(1.0, 20.0, 77)
+    _, h = scipy.signal.sosfreqz(criteria.weighting_sos(kind, fs), worN=f, fs=fs)
+    np.testing.assert_allclose(np.abs(h), criteria.weighting_magnitude(f, kind), rtol=0.03)
+
+
+def test_lowpass_stage_dropped_at_or_below_twice_f2():
+    assert criteria.weighting_sos("wk", 200.0).shape == (3, 6)  # Hl dropped: f2 = Nyquist
+    assert criteria.weighting_sos("wk", 1000.0).shape == (4, 6)
+    f = np.linspace(1.0, 20.0, 20)
+    _, h = scipy.signal.sosfreqz(criteria.weighting_sos("wk", 1000.0), worN=f, fs=1000.0)
+    np.testing.assert_allclose(np.abs(h), criteria.weighting_magnitude(f), rtol=0.005)
+
+
+def test_weighting_rejects_bad_input():
+    with pytest.raises(ValueError, match="kind"):
+        criteria.weighting_magnitude(1.0, "wz")
+    with pytest.raises(ValueError, match="too low"):
+        criteria.weighting_sos("wk", 20.0)
+
+
+def test_weighted_rms_of_a_sinusoid():
+    fs, f0, a = 200.0, 4.0, 0.5
+    t = np.arange(int(60 * fs)) / fs
+    x = a * np.sin(2 * np.pi * f0 * t)
+    expected = a / math.sqrt(2) * criteria.weighting_magnitude(f0)
+    # skip the start-up transient of the 0.4 Hz high-pass
+    assert criteria.weighted_rms(x, fs, skip_s=10.0) == pytest.approx(expected, rel=0.01)
+    batch = criteria.weighted_rms(np.stack([x, 2 * x]), fs, skip_s=10.0)
+    np.testing.assert_allclose(batch, [expected, 2 * expected], rtol=0.01)
+
+
+@pytest.mark.parametrize(
+    "rms, label",
+    [
+        (0.0, "not uncomfortable"),
+        (0.315, "not uncomfortable"),
+        (0.4, "a little uncomfortable"),
+        (0.6, "a little uncomfortable"),  # overlap 0.5-0.63: the lower band wins
+        (0.7, "fairly uncomfortable"),
+        (1.2, "uncomfortable"),
+        (2.2, "very uncomfortable"),
+        (2.6, "extremely uncomfortable"),
+    ],
+)
+def test_iso2631_comfort_class(rms, label):
+    assert criteria.iso2631_comfort_class(rms) == label
+
+
+def test_iso2631_comfort_class_rejects_nan_and_negative():
+    for bad in (math.nan, -0.1):
+        with pytest.raises(ValueError, match="rms_m_s2"):
+            criteria.iso2631_comfort_class(bad)
+
+
+# --- UTACV curve -------------------------------------------------------------
+
+
+def test_utacv_default_levels():
+    curve = criteria.utacv_curve()
+    assert curve.limit(0.5) == pytest.approx(8.0e-4, rel=0.10)
+    assert curve.limit(10.0) == pytest.approx(2.0e-5, rel=0.10)
+    # flat below 1 Hz and from 6.3 to 26 Hz, f^-2 in between, f^2 above
+    np.testing.assert_allclose(curve.limit([0.2, 0.9]), 8.0e-4, rtol=0.01)
+    np.testing.assert_allclose(curve.limit([7.0, 15.0, 25.0]), 2.0e-5, rtol=0.02)
+    assert curve.limit(4.0) / curve.limit(2.0) == pytest.approx(0.25, rel=1e-6)
+    assert curve.limit(80.0) / curve.limit(40.0) == pytest.approx(4.0, rel=1e-6)
+    assert "0.0283" in curve.provenance and "REFERENCE.md" in curve.provenance
+
+
+def test_utacv_rational_form_is_the_textbook_fit():
+    curve = criteria.utacv_curve(form="rational")
+    f = np.array([0.5, 3.0, 10.0, 50.0])
+    s = 2j * np.pi * f
+    fit = np.abs(0.0283 * (s / 39.6 + 1) * (s / 163.3 + 1) / (s / 6.28 + 1)) ** 2
+    np.testing.assert_allclose(curve.limit(f), fit, rtol=1e-3)
+
+
+def test_comfort_curve_loglog_interpolation_and_range():
+    curve = ComfortCurve.from_arrays([1.0, 10.0], [1e-3, 1e-5], name="test")
+    assert curve.limit(math.sqrt(10.0)) == pytest.approx(1e-4, rel=1e-12)  # f^-2 power law
+    with pytest.raises(ValueError, match=r"\[1, 10\] Hz"):
+        curve.limit(20.0)
+    assert not curve.frequencies_hz.flags.writeable
+
+
+@pytest.mark.parametrize(
+    "freqs, limits, message",
+    [
+        ([1.0, 2.0, 2.0], [1.0, 1.0, 1.0], "strictly increasing"),
+        ([3.0, 2.0, 4.0], [1.0, 1.0, 1.0], "strictly increasing"),
+        ([0.0, 1.0, 2.0], [1.0, 1.0, 1.0], "frequencies_hz must be positive"),
+        ([-1.0, 1.0, 2.0], [1.0, 1.0, 1.0], "frequencies_hz must be positive"),
+        ([1.0, 2.0, 3.0], [1.0, 0.0, 1.0], "psd_limit_g2_per_hz must be positive"),
+        ([1.0, 2.0, 3.0], [1.0, np.nan, 1.0], "psd_limit_g2_per_hz must be finite"),
+        ([1.0, 2.0, 3.0], [1.0, 1.0], "same length"),
+        ([1.0], [1.0], "at least 2"),
+        ([[1.0, 2.0]], [[1.0, 2.0]], "1-D"),
+    ],
+)
+def test_comfort_curve_from_arrays_rejects_bad_input(freqs, limits, message):
+    with pytest.raises(ValueError, match=message):
+        ComfortCurve.from_arrays(freqs, limits, name="mine")
+
+
+# --- Sperling ----------------------------------------------------------------
+
+
+def _sperling_by_hand(f, g_m2_s4_per_hz):
+    """Independent implementation of REFERENCE.md §4: B(f), Wz = [2 ∫ B² G df]^0.15, G in (cm/s²)²/Hz."""
+    b = 0.588 * np.sqrt((1.911 * f**2 + (0.25 * f**2) ** 2)
+                        / ((1 - 0.277 * f**2) ** 2 + (1.563 * f - 0.0368 * f**3) ** 2))
+    g_cm = g_m2_s4_per_hz * 100.0**2
+    return (2.0 * np.trapezoid(b**2 * g_cm, f)) ** 0.15
+
+
+def test_sperling_flat_psd_matches_hand_computation():
+    f = np.linspace(0.5, 30.0, 2000)
+    g = np.full_like(f, 1e-4)  # (m/s²)²/Hz, about 0.054 m/s² rms over the band
+    assert criteria.sperling_wz(f, g) == pytest.approx(_sperling_by_hand(f, g), rel=1e-9)
+    # the band option restricts the integral to the same thing
+    f_wide = np.linspace(0.0, 50.0, 5001)
+    wz_band = criteria.sperling_wz(f_wide, np.full_like(f_wide, 1e-4), band_hz=(0.5, 30.0))
+    keep = (f_wide >= 0.5) & (f_wide <= 30.0)
+    assert wz_band == pytest.approx(_sperling_by_hand(f_wide[keep], np.full(keep.sum(), 1e-4)), rel=1e-9)
+
+
+def test_sperling_single_tone_form():
+    # A narrow PSD carrying variance a²/2 at f0 gives Sperling's tone form (a B(f0))^0.3.
+    a_m_s2, f0 = 0.2, 4.0
+    f = np.linspace(f0 - 0.01, f0 + 0.01, 201)
+    g = np.full_like(f, (a_m_s2**2 / 2) / 0.02)
+    expected = (a_m_s2 * 100.0 * criteria.sperling_weighting(f0)) ** 0.3
+    assert criteria.sperling_wz(f, g) == pytest.approx(expected, rel=1e-4)
+
+
+def test_sperling_rejects_bad_grid():
+    with pytest.raises(ValueError, match="increasing"):
+        criteria.sperling_wz([1.0, 0.5, 2.0], [1.0, 1.0, 1.0])
+
+
+# --- peak limits -------------------------------------------------------------
+
+
+def test_peak_limits():
+    assert criteria.PEAK_ACCEL_UP_LIMIT_G == 0.30
+    assert criteria.PEAK_ACCEL_DOWN_LIMIT_G == -0.20
+    assert criteria.PEAK_ACCEL_UP_LIMIT_M_S2 == pytest.approx(0.30 * 9.80665)
+    assert criteria.PEAK_ACCEL_DOWN_LIMIT_M_S2 == pytest.approx(-0.20 * 9.80665)
