@@ -90,7 +90,7 @@ class _SuspensionVectorEnv(VectorEnv):
         self._needs_reset = True
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
+        super().reset(seed=seed if isinstance(seed, (int, np.integer)) or seed is None else int(seed[0]))
         if seed is not None:
             seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
             if len(seeds) != self.num_envs:

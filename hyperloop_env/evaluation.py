@@ -1,0 +1,272 @@
+"""The shared evaluator: one code path for every controller, classical or learned.
+
+A policy is anything with SB3's ``predict(obs, state=None, episode_start=None,
+deterministic=True)``. :func:`rollout` runs it on a batch of seeded episodes of one
+scenario (a native vector env, pod i seeded with seeds[i], so every controller
+sees the same tracks), records the physical signals from ``info`` (it never reaches
+into the env's state), and :func:`episode_metrics` turns each record into an
+:class:`EpisodeMetrics` (data with units; plotting lives in :mod:`.report`).
+
+Metric conventions
+------------------
+* Body acceleration: both corners pooled (the quarter has one); RMS and peak of the
+  raw signal; ISO 2631-1 Wk-weighted RMS (filtered from rest over the whole
+  episode) with its comfort class; Sperling Wz from the Welch PSD.
+* PSD: Welch, Hann window, 50 % overlap, 4 s segments clipped to the episode
+  (:func:`hyperloop_env.spectra.welch_psd`), averaged over the corners, in g²/Hz;
+  compared with the UTACV curve over 0.5–20 Hz (worst ratio, and the highest
+  frequency up to which the curve holds).
+* Mean actuator power: the mean of |F_a (ż_p − ż_s)| (what the actuator must supply
+  or absorb), summed over the corners.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from . import criteria, spectra, stats
+
+__all__ = ["EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize", "EVAL_SEED_BASE"]
+
+#: evaluation seeds start here; training seeds stay below (disjoint by construction)
+EVAL_SEED_BASE = 1_000_000
+
+_RECORD_KEYS = ("body_acc_m_s2", "suspension_travel_m", "air_gap_m", "actuator_force_N", "damper_force_N",
+                "actuator_power_W", "track_m")
+
+
+@dataclass
+class EpisodeRecord:
+    """Signals of one episode, sampled at the control rate. Arrays are (T, n_corners) unless noted."""
+
+    controller: str
+    scenario: str
+    seed: int
+    dt_s: float
+    signals: dict
+    pitch_rad: np.ndarray  # (T,)
+    reward: np.ndarray  # (T,)
+    termination: str | None
+
+    @property
+    def length(self) -> int:
+        return int(self.reward.shape[0])
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self.dt_s * np.arange(1, self.length + 1)
+
+
+@dataclass
+class EpisodeMetrics:
+    """Metrics of one episode. Field names carry the units."""
+
+    controller: str
+    scenario: str
+    seed: int
+    rms_body_acc_m_s2: float
+    peak_body_acc_m_s2: float
+    wk_rms_m_s2: float
+    iso2631_class: str
+    sperling_wz: float
+    utacv_worst_ratio: float
+    utacv_worst_frequency_hz: float
+    utacv_met_up_to_hz: float
+    max_suspension_travel_m: float
+    min_air_gap_m: float
+    contact: bool
+    termination: str
+    rms_actuator_force_N: float
+    peak_actuator_force_N: float
+    mean_actuator_power_W: float
+    rms_damper_force_N: float
+    peak_pitch_deg: float
+    total_reward: float
+    episode_length_s: float
+    psd_frequencies_hz: np.ndarray = field(repr=False, default=None)
+    psd_g2_per_hz: np.ndarray = field(repr=False, default=None)
+
+    def row(self) -> dict:
+        """Scalar fields only (for CSV/JSON)."""
+        d = dataclasses.asdict(self)
+        d.pop("psd_frequencies_hz")
+        d.pop("psd_g2_per_hz")
+        return d
+
+
+NUMERIC_METRICS = tuple(
+    f.name for f in dataclasses.fields(EpisodeMetrics)
+    if f.type in ("float", float) and f.name not in ("psd_frequencies_hz", "psd_g2_per_hz")
+)
+
+
+def _check_policy(policy):
+    if not callable(getattr(policy, "predict", None)):
+        raise TypeError(f"policy must have a predict(obs, state, episode_start, deterministic) method, got {policy!r}")
+
+
+def rollout(policy, env_id: str, env_kwargs: dict | None, scenario: str, seeds, name: str = "policy",
+            deterministic: bool = True) -> list[EpisodeRecord]:
+    """Run ``policy`` for one episode per seed on ``scenario``; return the records.
+
+    The episodes run side by side in the native vector env (pod i seeded with
+    ``seeds[i]``), which gives exactly the single env's trajectories for those seeds.
+    A policy with an ``observe`` attribute ("state"/"sensors") gets that observation
+    mode; the tracks do not depend on it.
+    """
+    _check_policy(policy)
+    seeds = [int(s) for s in seeds]
+    kw = dict(env_kwargs or {})
+    kw["scenario"] = scenario
+    observe = getattr(policy, "observe", None)
+    if observe is not None:
+        kw["observe"] = observe
+    venv = gym.make_vec(env_id, num_envs=len(seeds), vectorization_mode="vector_entry_point", **kw)
+    try:
+        return _rollout_vec(policy, venv, scenario, seeds, name, deterministic)
+    finally:
+        venv.close()
+
+
+def _rollout_vec(policy, venv, scenario, seeds, name, deterministic):
+    env = venv.unwrapped
+    n = len(seeds)
+    T = int(env.max_episode_steps)
+    obs, info = venv.reset(seed=seeds)
+    n_c = info["body_acc_m_s2"].shape[1]
+    buf = {k: np.zeros((T, n, n_c)) for k in _RECORD_KEYS}
+    pitch = np.zeros((T, n))
+    rew = np.zeros((T, n))
+    lengths = np.full(n, T)
+    reasons: list[str | None] = [None] * n
+    alive = np.ones(n, dtype=bool)
+    episode_start = np.ones(n, dtype=bool)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    state = None
+    for t in range(T):
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        action = np.asarray(action, dtype=np.float32).reshape(n, -1)
+        obs, r, term, trunc, info = venv.step(action)
+        for k in _RECORD_KEYS:
+            buf[k][t] = info[k]
+        pitch[t] = info["pitch_rad"]
+        rew[t] = r
+        done = (term | trunc) & alive
+        for i in np.flatnonzero(done):
+            lengths[i] = t + 1
+            reasons[i] = info["termination"][i] if term[i] else "time_limit"
+        alive &= ~done
+        episode_start = term | trunc
+        if not alive.any():
+            break
+    out = []
+    for i, s in enumerate(seeds):
+        L = int(lengths[i])
+        out.append(EpisodeRecord(
+            controller=name, scenario=scenario, seed=s, dt_s=env.control_dt_s,
+            signals={k: buf[k][:L, i].copy() for k in _RECORD_KEYS},
+            pitch_rad=pitch[:L, i].copy(), reward=rew[:L, i].copy(), termination=reasons[i] or "time_limit",
+        ))
+    return out
+
+
+def episode_metrics(rec: EpisodeRecord, curve: criteria.ComfortCurve | None = None,
+                    band_hz: tuple[float, float] = (0.5, 20.0)) -> EpisodeMetrics:
+    """All metrics of one episode (see the module docstring for the conventions)."""
+    fs = 1.0 / rec.dt_s
+    acc = rec.signals["body_acc_m_s2"]  # (T, n_c)
+    T, n_c = acc.shape
+    wk = criteria.weighted_rms(acc.T, fs, kind="wk")  # per corner
+    wk_rms = float(np.sqrt(np.mean(np.square(wk))))
+    if T >= 16:
+        psd = spectra.welch_psd(acc.T, fs)  # (n_c, F)
+        mean_psd = spectra.Psd(psd.frequencies_hz, np.mean(np.atleast_2d(psd.psd), axis=0), psd.units)
+        psd_g2 = spectra.to_g2_per_hz(mean_psd)
+        try:
+            ua = spectra.utacv_assessment(psd_g2, curve, band=band_hz)
+            worst, worst_f, met = ua.worst_ratio, ua.worst_frequency_hz, ua.met_up_to_hz
+        except ValueError:  # episode too short to resolve the band
+            worst = worst_f = met = math.nan
+        wz = criteria.sperling_wz(mean_psd.frequencies_hz, mean_psd.psd)
+        f_out, p_out = psd_g2.frequencies_hz, psd_g2.psd
+    else:
+        worst = worst_f = met = wz = math.nan
+        f_out = p_out = np.zeros(0)
+    fa = rec.signals["actuator_force_N"]
+    power = rec.signals["actuator_power_W"]
+    return EpisodeMetrics(
+        controller=rec.controller,
+        scenario=rec.scenario,
+        seed=rec.seed,
+        rms_body_acc_m_s2=float(np.sqrt(np.mean(acc**2))),
+        peak_body_acc_m_s2=float(np.max(np.abs(acc))),
+        wk_rms_m_s2=wk_rms,
+        iso2631_class=criteria.iso2631_comfort_class(wk_rms),
+        sperling_wz=float(wz),
+        utacv_worst_ratio=float(worst),
+        utacv_worst_frequency_hz=float(worst_f),
+        utacv_met_up_to_hz=float(met),
+        max_suspension_travel_m=float(np.max(np.abs(rec.signals["suspension_travel_m"]))),
+        min_air_gap_m=float(np.min(rec.signals["air_gap_m"])),
+        contact=rec.termination == "contact",
+        termination=rec.termination,
+        rms_actuator_force_N=float(np.sqrt(np.mean(fa**2))),
+        peak_actuator_force_N=float(np.max(np.abs(fa))),
+        mean_actuator_power_W=float(np.mean(np.sum(np.abs(power), axis=1))),
+        rms_damper_force_N=float(np.sqrt(np.mean(rec.signals["damper_force_N"] ** 2))),
+        peak_pitch_deg=float(np.degrees(np.max(np.abs(rec.pitch_rad)))),
+        total_reward=float(np.sum(rec.reward)),
+        episode_length_s=float(T * rec.dt_s),
+        psd_frequencies_hz=f_out,
+        psd_g2_per_hz=p_out,
+    )
+
+
+def evaluate(policy, env_id: str, env_kwargs: dict | None, scenarios, seeds, name: str = "policy",
+             curve=None, keep_records: bool = False):
+    """Metrics of ``policy`` on every scenario x seed. Returns (metrics list, records or None)."""
+    metrics, records = [], []
+    for sc in scenarios:
+        recs = rollout(policy, env_id, env_kwargs, sc, seeds, name=name)
+        metrics.extend(episode_metrics(r, curve) for r in recs)
+        if keep_records:
+            records.extend(recs)
+    return metrics, (records if keep_records else None)
+
+
+def summarize(metrics: list[EpisodeMetrics], reference: str | None = None, confidence: float = 0.95) -> dict:
+    """Across-seed summary per (controller, scenario): mean, CI half width, IQM, and paired
+    differences against ``reference`` on the same seeds (for the comfort metrics)."""
+    groups: dict[tuple[str, str], list[EpisodeMetrics]] = {}
+    for m in metrics:
+        groups.setdefault((m.controller, m.scenario), []).append(m)
+    out: dict = {}
+    for (ctrl, sc), ms in groups.items():
+        entry = {"n_seeds": len(ms), "contacts": int(sum(m.contact for m in ms))}
+        for k in NUMERIC_METRICS:
+            vals = np.array([getattr(m, k) for m in ms], dtype=float)
+            mean, half = stats.mean_ci(vals, confidence)
+            entry[k] = {"mean": mean, "ci95": half, "iqm": stats.interquartile_mean(vals) if vals.size else math.nan}
+        out.setdefault(ctrl, {})[sc] = entry
+    if reference is not None and reference in out:
+        for (ctrl, sc), ms in groups.items():
+            ref = {m.seed: m for m in groups.get((reference, sc), [])}
+            pairs = [(m, ref[m.seed]) for m in ms if m.seed in ref]
+            if ctrl == reference or not pairs:
+                continue
+            diffs = {}
+            for k in ("wk_rms_m_s2", "rms_body_acc_m_s2", "utacv_worst_ratio"):
+                a = np.array([getattr(p[0], k) for p in pairs])
+                b = np.array([getattr(p[1], k) for p in pairs])
+                if np.all(np.isfinite(a)) and np.all(np.isfinite(b)):
+                    d = stats.paired_difference(a, b, confidence)
+                    diffs[k] = {"mean_difference": d.mean_difference, "ci95": d.half_width,
+                                "relative_difference": d.relative_difference}
+            out[ctrl][sc][f"vs_{reference}"] = diffs
+    return out
