@@ -1,0 +1,168 @@
+"""Speed and memory benchmark: ``python -m hyperloop_env.bench [--out FILE.json]``.
+
+Everything is measured side by side in one run against Gymnasium's own envs, and
+reported as ratios (the machines are noisy; absolute figures drift):
+
+* physics: one control step of the 3-DOF pod (compiled kernel, substeps included)
+  vs one ``step()`` of Gymnasium's unwrapped Pendulum-v1 (target: ratio >= 1);
+* batched physics: pod-steps/s over 1024 pods vs CartPoleVectorEnv env-steps/s at
+  1024 envs (target >= 0.1);
+* env: ``gym.make`` HyperloopPod-v0 (default wrappers) vs ``gym.make`` Pendulum-v1
+  (target >= 1);
+* vector env: ``make_vec`` at 1024 envs vs CartPoleVectorEnv at 1024 (target >= 0.1),
+  and its resident memory (target < 200 MB), measured in a fresh subprocess.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _rate(fn, min_time=1.0, batch=1):
+    """Calls per second of ``fn`` (best of 3 repeats of at least ``min_time`` / 3 each)."""
+    fn()
+    best = 0.0
+    for _ in range(3):
+        n, t0 = 0, time.perf_counter()
+        while True:
+            for _ in range(50):
+                fn()
+            n += 50
+            dt = time.perf_counter() - t0
+            if dt > min_time / 3:
+                break
+        best = max(best, n / dt)
+    return best * batch
+
+
+def _gym_single(env_id, **kw):
+    import gymnasium as gym
+
+    env = gym.make(env_id, **kw)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, dtype=np.float32) if env.action_space.shape else 0
+    state = {"env": env}
+
+    def step():
+        _, _, te, tr, _ = env.step(a)
+        if te or tr:
+            env.reset()
+
+    return step, state
+
+
+def bench_physics(n_envs=1024):
+    import gymnasium as gym
+
+    from . import physics as ph
+
+    out = {}
+    pend = gym.make("Pendulum-v1").unwrapped
+    pend.reset(seed=0)
+    pa = np.zeros(1, dtype=np.float32)
+    out["pendulum_unwrapped_steps_s"] = _rate(lambda: pend.step(pa))
+    p = ph.pod_param_vector()
+    for B, key, fn in ((1, "pod_kernel_steps_s", ph.pod_step_serial), (n_envs, "pod_kernel_batched_pod_steps_s", ph.pod_step_parallel)):
+        st = np.zeros((B, 12))
+        st[:, 1] = 150.0
+        args = (st, np.full(B, 150.0), np.zeros(B), np.zeros((B, 4)), np.tile(p, (B, 1)), np.zeros((B, 3400)),
+                np.zeros(B), np.full(B, 0.25), np.zeros((B, 4, 4)), 0.005, 4, np.zeros((B, ph.n_signals(2))),
+                ph.make_work(B))
+        out[key] = _rate(lambda: fn(*args), batch=B)
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    cp = CartPoleVectorEnv(num_envs=n_envs)
+    cp.reset(seed=0)
+    ca = np.ones(n_envs, dtype=np.int64)
+    out["cartpole_vector_env_steps_s"] = _rate(lambda: cp.step(ca), batch=n_envs)
+    return out
+
+
+def bench_envs(n_envs=1024):
+    import gymnasium as gym
+
+    import hyperloop_env
+
+    out = {}
+    step, _ = _gym_single("Pendulum-v1")
+    out["pendulum_make_steps_s"] = _rate(step)
+    step, _ = _gym_single(hyperloop_env.POD_ID)
+    out["pod_env_make_steps_s"] = _rate(step)
+    step, _ = _gym_single(hyperloop_env.QUARTER_ID)
+    out["quarter_env_make_steps_s"] = _rate(step)
+    v = gym.make_vec(hyperloop_env.POD_ID, num_envs=n_envs, vectorization_mode="vector_entry_point")
+    v.reset(seed=0)
+    A = np.zeros((n_envs, 4), dtype=np.float32)
+    out["pod_vector_env_steps_s"] = _rate(lambda: v.step(A), batch=n_envs)
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    cp = CartPoleVectorEnv(num_envs=n_envs)
+    cp.reset(seed=0)
+    ca = np.ones(n_envs, dtype=np.int64)
+    out["cartpole_vector_env_steps_s"] = _rate(lambda: cp.step(ca), batch=n_envs)
+    return out
+
+
+_RSS_SCRIPT = """
+import resource, numpy as np, gymnasium as gym, hyperloop_env
+v = gym.make_vec(hyperloop_env.POD_ID, num_envs={n}, vectorization_mode="vector_entry_point")
+v.reset(seed=0)
+A = np.zeros(({n}, 4), dtype=np.float32)
+for _ in range(1200):
+    v.step(A)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+"""
+
+
+def bench_memory(n_envs=1024):
+    """Peak resident memory [MB] of a fresh process running the vector env (compiled kernels cached)."""
+    subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=4)], check=True, capture_output=True)  # warm cache
+    r = subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=n_envs)], check=True, capture_output=True, text=True)
+    return {"pod_vector_env_peak_rss_mb": float(r.stdout.strip().splitlines()[-1])}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m hyperloop_env.bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", help="write the figures as JSON here")
+    ap.add_argument("--n-envs", type=int, default=1024)
+    args = ap.parse_args(argv)
+    res = {}
+    res.update(bench_physics(args.n_envs))
+    env = bench_envs(args.n_envs)
+    res["cartpole_vector_env_steps_s_2"] = env.pop("cartpole_vector_env_steps_s")
+    res.update(env)
+    res.update(bench_memory(args.n_envs))
+    cp = 0.5 * (res["cartpole_vector_env_steps_s"] + res["cartpole_vector_env_steps_s_2"])
+    ratios = {
+        "physics step vs Pendulum-v1 unwrapped step (target >= 1)": res["pod_kernel_steps_s"] / res["pendulum_unwrapped_steps_s"],
+        "batched physics (1024) vs CartPoleVectorEnv (1024) (target >= 0.1)": res["pod_kernel_batched_pod_steps_s"] / cp,
+        "gym.make HyperloopPod-v0 vs gym.make Pendulum-v1 (target >= 1)": res["pod_env_make_steps_s"] / res["pendulum_make_steps_s"],
+        "gym.make QuarterSuspension-v0 vs gym.make Pendulum-v1": res["quarter_env_make_steps_s"] / res["pendulum_make_steps_s"],
+        "vector env (1024) vs CartPoleVectorEnv (1024) (target >= 0.1)": res["pod_vector_env_steps_s"] / cp,
+    }
+    print("| measurement | steps/s |")
+    print("|---|---|")
+    for k, v in res.items():
+        if k.endswith("_mb"):
+            continue
+        print(f"| {k} | {v:,.0f} |")
+    print(f"| pod vector env peak RSS at {args.n_envs} envs (target < 200 MB) | {res['pod_vector_env_peak_rss_mb']:.0f} MB |")
+    print()
+    print("| ratio (same run) | value |")
+    print("|---|---|")
+    for k, v in ratios.items():
+        print(f"| {k} | {v:.2f} |")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"rates": res, "ratios": ratios}, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
