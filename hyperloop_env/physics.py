@@ -5,11 +5,11 @@ are written once, per pod, as compiled (numba) functions, and the batched step
 functions loop over a leading batch axis, so the single env, the vector env, the
 reproduction and the solve_ivp reference all run the same equations.
 
-Why numba: one control step of the 3-DOF pod is 5 RK4 substeps = 20 evaluations
+Why numba: one control step of the 3-DOF pod is 4 RK4 substeps = 16 evaluations
 of a 12-state right-hand side with two exponentials. In numpy that is hundreds of
-small array operations (~100 µs per step); compiled it is about 1 µs, which is what
-the issue's speed targets (faster than Pendulum-v1 per step; 0.1x CartPoleVectorEnv
-batched) need.
+small array operations (~100 µs per step); compiled it is a few µs per pod-step
+(``python -m hyperloop_env.bench`` measures it against Pendulum-v1 and
+CartPoleVectorEnv), which is what the speed targets need.
 
 Coordinates (all perturbations about the equilibrium, z up, metres)
 ------------------------------------------------------------------
@@ -182,7 +182,8 @@ def _corner(z_p, v_p, z_s, v_s, z_t, V, F_a, u_d, p, out):
     gap = p[P_H0] + z_p - z_t
     if p[P_LINEAR] != 0.0:
         F_m = -p[P_KLIN] * (z_p - z_t)  # eq. 9
-        drag = p[P_LD] * V / (V * V + p[P_BETA] ** 2) * math.exp(-p[P_ALPHA] * p[P_H0])
+        # drag linearised about h0 too (K_xz of eq. 15), as in pod_state_space
+        drag = p[P_LD] * V / (V * V + p[P_BETA] ** 2) * math.exp(-p[P_ALPHA] * p[P_H0]) * (1.0 - p[P_ALPHA] * (z_p - z_t))
     else:
         e = math.exp(-p[P_ALPHA] * gap)
         den = V * V + p[P_BETA] ** 2
@@ -372,7 +373,7 @@ def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, 
         sig[o + S_BODY_ACC] = k1[3] + sgn * L2 * k1[5]
         sig[o + S_PRIM_ACC] = k1[ip + 1]
         sig[o + S_GAP] = f[4]
-        sig[o + S_TRACK] = f[4] - p[P_H0] - y[ip]
+        sig[o + S_TRACK] = p[P_H0] + y[ip] - f[4]  # h = h0 + z_p - z_t
         sig[o + S_TRAVEL] = z_s - y[ip]
         sig[o + S_TRAVEL_RATE] = v_s - y[ip + 1]
         sig[o + S_ACT] = y[10 + c]
@@ -460,7 +461,7 @@ def quarter_step(states, positions_m, speeds_m_s, actions, params, tracks, dt_s,
     states : ndarray (B, 5)
         ``[z_p, ż_p, z_s, ż_s, F_a]``; updated in place.
     positions_m, speeds_m_s : ndarray (B,)
-        Position along the track (updated in place) and speed, held over the step.
+        Position along the track and speed, held over the step.
     actions : ndarray (B, 2)
         ``[actuator, damper]`` commands in [-1, 1] (clipped).
     params : ndarray (B, N_PARAMS) or (N_PARAMS,)
@@ -469,7 +470,9 @@ def quarter_step(states, positions_m, speeds_m_s, actions, params, tracks, dt_s,
 
     Returns
     -------
-    signals : ndarray (B, n_signals(1)); see ``CORNER_SIGNALS`` and ``VEHICLE_SIGNALS``.
+    states, positions, signals
+        The advanced states (the input array when it was already float64 (B, 5)), the new
+        positions, and signals (B, n_signals(1)); see ``CORNER_SIGNALS`` and ``VEHICLE_SIGNALS``.
     """
     states = _as_batch(states, 2, "states")
     B = states.shape[0]
