@@ -251,7 +251,9 @@ class SuspensionCore:
         self._arange = np.arange(B)
         self.actions = np.zeros((B, self.n_act))
         n_grid = int(math.ceil(self.track_length_m / 0.25)) + 4
-        self.grids = np.zeros((B, n_grid))
+        # float32 track samples: 1024 pods x 5 s at 150 m/s is 14 MB instead of 28 (memory target);
+        # roughness of ~1e-3 m stored to 1e-10 m is far below anything the physics resolves
+        self.grids = np.zeros((B, n_grid), dtype=np.float32)
         self.dxs[:] = 1.0
         self.feats = np.zeros((B, trk.MAX_FEATURES, 4))
         self.tracks: list[trk.TrackProfile] = [trk.flat()] * B
@@ -295,7 +297,8 @@ class SuspensionCore:
         self.x0s[i] = track.x0_m
         self.dxs[i] = track.dx_m
         self.feats[i] = track.features
-        self.tracks[i] = track
+        if self.batch == 1:  # a vector env does not keep 1024 profile copies (memory)
+            self.tracks[i] = track
 
     def seed(self, i: int, seed):
         self.rngs[i] = seeding.np_random(seed)[0]
