@@ -217,23 +217,7 @@ class SuspensionCore:
         self.layout = lay = tasks.make_layout(self.n_state, ph.n_signals(n_corners), self.n_obs)
         self.fb = np.zeros((B, int(lay[-1])))  # packed per-pod floats, see tasks.make_layout
 
-        def cols(k, n=None):
-            o = int(lay[k])
-            return self.fb[:, o] if n is None else self.fb[:, o : o + n]
-
-        self.states = cols(tasks.L_STATE, self.n_state)
-        if n_corners == 2:
-            self.vref, self.dvref = cols(tasks.L_A), cols(tasks.L_B)
-            self.pos = np.zeros(B)  # unused: the pod's position is a state
-        else:
-            self.pos, self.vref = cols(tasks.L_A), cols(tasks.L_B)
-            self.dvref = np.zeros(B)
-        self.sig = cols(tasks.L_SIG, ph.n_signals(n_corners))
-        self.raw = cols(tasks.L_RAW, self.n_obs)
-        self.reward = cols(tasks.L_REWARD)
-        self.terms = cols(tasks.L_TERMS, 4)
-        self.x0s = cols(tasks.L_X0)
-        self.dxs = cols(tasks.L_DX)
+        self._bind_views()
         self.params = np.tile(self.nominal_params, (B, 1))
         self.vref[:] = self.speed0
         self.time_s = np.zeros(B)
@@ -242,8 +226,7 @@ class SuspensionCore:
         self.wk = np.zeros((B, n_corners, self.sos.shape[0], 2))
         self.hist = np.zeros((B, sensor_delay_steps + 1, self.n_obs))
         self.ib = np.zeros((B, 2), dtype=np.int64)  # [steps since reset (delay ring), status]
-        self.steps = self.ib[:, 0]
-        self.status = self.ib[:, 1]
+        self._bind_views()
         self.obs = np.zeros((B, self.n_obs), dtype=np.float32)
         self.noise = np.zeros((B, _NOISE_CHUNK, self.n_obs))
         self.noise_k = np.zeros(B, dtype=np.int64)
@@ -256,18 +239,52 @@ class SuspensionCore:
         self.grids = np.zeros((B, n_grid), dtype=np.float32)
         self.dxs[:] = 1.0
         self.feats = np.zeros((B, trk.MAX_FEATURES, 4))
-        self.tracks: list[trk.TrackProfile] = [trk.flat()] * B
+        self.tracks: list = [None] * B  # kept for a single env only (memory)
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         if n_corners == 2:
             self._step_fn = tasks.pod_task_step_parallel if parallel else tasks.pod_task_step_serial
         else:
             self._step_fn = tasks.quarter_task_step_parallel if parallel else tasks.quarter_task_step_serial
 
+    def _bind_views(self):
+        """Named views into the packed buffers (rebuilt after unpickling, where views become copies)."""
+        lay = self.layout
+        B = self.batch
+
+        def cols(k, n=None):
+            o = int(lay[k])
+            return self.fb[:, o] if n is None else self.fb[:, o : o + n]
+
+        self.states = cols(tasks.L_STATE, self.n_state)
+        if self.n_corners == 2:
+            self.vref, self.dvref = cols(tasks.L_A), cols(tasks.L_B)
+            if not hasattr(self, "pos"):
+                self.pos = np.zeros(B)  # unused: the pod's position is a state
+        else:
+            self.pos, self.vref = cols(tasks.L_A), cols(tasks.L_B)
+            if not hasattr(self, "dvref"):
+                self.dvref = np.zeros(B)
+        self.sig = cols(tasks.L_SIG, ph.n_signals(self.n_corners))
+        self.raw = cols(tasks.L_RAW, self.n_obs)
+        self.reward = cols(tasks.L_REWARD)
+        self.terms = cols(tasks.L_TERMS, 4)
+        self.x0s = cols(tasks.L_X0)
+        self.dxs = cols(tasks.L_DX)
+        if hasattr(self, "ib"):
+            self.steps = self.ib[:, 0]
+            self.status = self.ib[:, 1]
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
+
     # ------------------------------------------------------------------ helpers
     def _param_row(self, f_mp, f_ms, f_ll):
         if self.n_corners == 2:
+            # the body mass varies, the suspension mounts stay where they are (L pinned)
             v = dataclasses.replace(self.vehicle, corner=self.vehicle.corner.scaled(f_mp, 1.0, f_ll),
-                                    body_mass_kg=self.vehicle.body_mass_kg * f_ms)
+                                    body_mass_kg=self.vehicle.body_mass_kg * f_ms,
+                                    suspension_spacing_m=self.vehicle.spacing_m)
             return ph.pod_param_vector(v, self.actuators)
         return ph.quarter_param_vector(self.quarter.scaled(f_mp, f_ms, f_ll), self.actuators, linear=self.linear)
 

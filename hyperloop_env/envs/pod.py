@@ -15,6 +15,9 @@ from .core import SCENARIOS, SuspensionCore, TaskConfig, check_scenario
 
 _NC = ph.N_CSIG
 
+#: observation bounds: finite (Gymnasium's checker warns on ±inf) and far beyond any physical value
+OBS_BOUND = np.float32(1e9)
+
 #: constructor arguments shared by all envs (anything else is rejected, by name)
 COMMON_KWARGS = (
     "actuators", "observe", "scenario", "speed_m_s", "speed_profile", "control_dt_s", "substeps", "episode_s",
@@ -83,7 +86,7 @@ class _SuspensionEnv(gym.Env):
         self._kwargs = dict(kwargs)
         self.core = SuspensionCore(self.n_corners, 1, task=task, **core_kw)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.core.n_act,), dtype=np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.core.n_obs,), dtype=np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(self.core.n_obs,), dtype=np.float32)
         self.control_dt_s = self.core.control_dt_s
         self.metadata = dict(self.metadata, render_fps=int(round(1.0 / self.control_dt_s)))
         self.observation_labels = tasks.observation_labels(self.n_corners, self.core.observe == "state")
@@ -116,6 +119,8 @@ class _SuspensionEnv(gym.Env):
             raise ValueError(f"action must have shape {self._act.shape}, got {a.shape}")
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be numeric, got dtype {a.dtype}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a!r}")
         self._act[:] = a
         core = self.core
         if not core.step():
@@ -130,6 +135,10 @@ class _SuspensionEnv(gym.Env):
             False,
             build_info(core.sig[0], self.n_corners, core.time_s[0], core.terms[0], status),
         )
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._act = self.core.actions[0]  # a view, which pickling turned into a copy
 
     def render(self):
         if self.render_mode is None:
@@ -186,7 +195,7 @@ class PodEnv(_SuspensionEnv):
     no lag, any damper force (the paper's ideal actuators). F_d = 20 kN in both.
 
     ## Observation Space
-    ``Box(-inf, inf, float32)``, SI units. ``observe="sensors"`` (default, 12 values,
+    ``Box(-1e9, 1e9, float32)`` (i.e. unbounded in practice), SI units. ``observe="sensors"`` (default, 12 values,
     with Gaussian noise and an optional delay):
 
     | idx | observation | unit | noise std |

@@ -22,7 +22,7 @@ from gymnasium.vector.utils import batch_space
 from .. import physics as ph
 from .. import tasks
 from .core import SuspensionCore, check_scenario
-from .pod import PodEnv, QuarterSuspensionEnv, split_kwargs
+from .pod import OBS_BOUND, PodEnv, QuarterSuspensionEnv, split_kwargs
 
 _NC = ph.N_CSIG
 
@@ -82,7 +82,7 @@ class _SuspensionVectorEnv(VectorEnv):
         self.metadata = {"autoreset_mode": mode, "render_modes": [], "render_fps": int(round(1 / self.core.control_dt_s))}
         self.render_mode = None
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.core.n_act,), dtype=np.float32)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, shape=(self.core.n_obs,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(self.core.n_obs,), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.control_dt_s = self.core.control_dt_s
@@ -90,12 +90,16 @@ class _SuspensionVectorEnv(VectorEnv):
         self._needs_reset = True
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) or seed is None else int(seed[0]))
-        if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds = [None] * self.num_envs if seed is None else [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
             if len(seeds) != self.num_envs:
-                raise ValueError(f"seed must be an int or a list of {self.num_envs} ints, got {seed!r}")
-            for i, s in enumerate(seeds):
+                raise ValueError(f"seed must be an int or a list of {self.num_envs} ints (or None), got {seed!r}")
+        first = next((s for s in seeds if s is not None), None)
+        super().reset(seed=first)
+        for i, s in enumerate(seeds):
+            if s is not None:  # None keeps that pod's generator, as SyncVectorEnv does
                 self.core.seed(i, s)
         scenario, track = None, None
         if options:
@@ -143,6 +147,7 @@ class _SuspensionVectorEnv(VectorEnv):
                 rewards[resetting] = 0.0
                 terminated[resetting] = False
                 truncated[resetting] = False
+                info = build_vector_info(core)  # the reset pods' info is that of their new episode
             self._autoreset = terminated | truncated
         else:
             done = terminated | truncated
