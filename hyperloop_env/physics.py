@@ -69,8 +69,8 @@ POD_STATE = ("X", "V", "z_c", "zdot_c", "theta", "thetadot", "z_pf", "zdot_pf", 
 
 #: Per-corner block of the signal vector written after each control step.
 CORNER_SIGNALS = (
-    "body_acc_m_s2",  # z̈_s of the body corner
-    "primary_acc_m_s2",
+    "body_acc_m_s2",  # z̈_s of the body corner, mean over the control step (Δż_s/dt)
+    "primary_acc_m_s2",  # mean over the control step
     "air_gap_m",  # absolute gap h
     "track_m",  # z_t under the corner
     "suspension_travel_m",  # z_s − z_p (deflection from static)
@@ -288,6 +288,8 @@ def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsu
     yt = work[4, :n]
     f = work[5, :5]
     xp = x_pos
+    vp0 = y[1]
+    vs0 = y[3]
     for _ in range(nsub):
         _quarter_rhs(y, xp, V, F_cmd, u_d, p, grid, x0, dx, feats, k1, f)
         for j in range(n):
@@ -303,6 +305,12 @@ def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsu
             y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         xp += h * V
     z_t = _quarter_rhs(y, xp, V, F_cmd, u_d, p, grid, x0, dx, feats, k1, f)
+    if dt > 0.0:
+        # accelerations are the mean over the control step (Δv/dt), as an averaging
+        # (integrate-and-dump) accelerometer reports them: an end-of-step sample would
+        # alias the content above the control Nyquist and could be gamed by a controller
+        k1[3] = (y[3] - vs0) / dt
+        k1[1] = (y[1] - vp0) / dt
     sig[S_BODY_ACC] = k1[3]
     sig[S_PRIM_ACC] = k1[1]
     sig[S_GAP] = f[4]
@@ -347,6 +355,11 @@ def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, 
     yt = work[4, :n]
     f0 = work[5, :5]
     f1 = work[6, :5]
+    L2 = 0.5 * p[P_L]
+    v_c0 = y[3]
+    w0 = y[5]
+    vpf0 = y[7]
+    vpr0 = y[9]
     for _ in range(nsub):
         _pod_rhs(y, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k1, f0, f1)
         for j in range(n):
@@ -362,7 +375,11 @@ def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, 
             y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         Vref += h * dVref
     P = _pod_rhs(y, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k1, f0, f1)
-    L2 = 0.5 * p[P_L]
+    if dt > 0.0:  # mean accelerations over the control step (see _quarter_advance)
+        k1[3] = (y[3] - v_c0) / dt
+        k1[5] = (y[5] - w0) / dt
+        k1[7] = (y[7] - vpf0) / dt
+        k1[9] = (y[9] - vpr0) / dt
     for c in range(2):
         o = c * N_CSIG
         sgn = 1.0 if c == 0 else -1.0

@@ -238,7 +238,8 @@ def test_zero_action_is_the_passive_pod_of_the_physics_core():
         env.step(zeros.astype(np.float32))
         exact = physics.pod_step(exact, 150.0, 0.0, zeros, params, stored, DT, NSUB)[0][0]
         close = physics.pod_step(close, 150.0, 0.0, zeros, params, given, DT, NSUB)[0][0]
-        np.testing.assert_array_equal(core.states[0], exact)
+        # fast-math (contraction) may fuse operations differently per compiled specialisation
+        np.testing.assert_allclose(core.states[0], exact, rtol=1e-12, atol=1e-15)
         # the float64 profile differs from the stored one by float32 rounding (~1e-10 m)
         np.testing.assert_allclose(core.states[0, 2:], close[2:], rtol=0, atol=1e-8)
     assert np.abs(exact[[2, 4, 6, 8]]).max() > 1e-4  # the roughness did move the pod

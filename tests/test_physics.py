@@ -316,7 +316,8 @@ def test_quarter_rk4_matches_solve_ivp(act):
 
     sol = solve_ivp(rhs, (0.0, T_BUMP), np.zeros(5), t_eval=t_eval, **_IVP)
     assert sol.success
-    ref = np.array([rhs(t, y)[3] for t, y in zip(sol.t, sol.y.T)])
+    # the kernel reports the mean acceleration over each control step: Δv/dt
+    ref = np.diff(np.concatenate([[0.0], sol.y[3]])) / DT
     peak = np.abs(ref).max()
     assert peak > 1.0  # m/s^2: the bump really excites the body
     assert np.abs(acc - ref).max() < 1e-2 * peak  # measured ~1.2e-4
@@ -340,11 +341,9 @@ def test_pod_rk4_matches_solve_ivp(act):
     sol = solve_ivp(rhs, (0.0, T_BUMP), y0, t_eval=t_eval, **_IVP)
     assert sol.success
     half = 0.5 * v.spacing_m
-    ref = []
-    for t, y in zip(sol.t, sol.y.T):
-        d = rhs(t, y)
-        ref.append([d[3] + half * d[5], d[3] - half * d[5], d[3]])
-    ref = np.array(ref)
+    # mean accelerations over each control step (Δv/dt) of the front and rear body corners and the heave
+    vel = np.column_stack([sol.y[3] + half * sol.y[5], sol.y[3] - half * sol.y[5], sol.y[3]])
+    ref = np.diff(np.vstack([np.zeros((1, 3)), vel]), axis=0) / DT
     peak = np.abs(ref).max(axis=0)
     assert np.all(peak > 1.0)
     assert np.all(np.abs(acc - ref).max(axis=0) < 1e-2 * peak)  # measured ~5e-4
