@@ -189,11 +189,19 @@ def _observe_pod(y, sig, p, vref, state_obs, out):
 
 @numba.njit(cache=True)
 def _emit(b, raw, noise, hist, ib, obs):
-    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one."""
+    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one.
+
+    ``noise`` (B, chunk, n_obs) holds pre-drawn noise; pod b uses row ``ib[b, 2]`` and
+    moves on (the env refills a pod's chunk, from that pod's generator, when it is used up).
+    """
     D1 = hist.shape[1]
     slot = ib[b, 0] % D1
+    k = ib[b, 2]
+    if k >= noise.shape[1]:  # not refilled (noise off): reuse the zero rows
+        k = 0
     for j in range(raw.shape[0]):
-        hist[b, slot, j] = raw[j] + noise[j]
+        hist[b, slot, j] = raw[j] + noise[b, k, j]
+    ib[b, 2] = k + 1
     read = (ib[b, 0] + 1) % D1  # the oldest entry (D steps ago)
     for j in range(raw.shape[0]):
         obs[b, j] = hist[b, read, j]
@@ -248,7 +256,7 @@ def _make_task_steps(parallel):
             ib[b, 1] = st
             raw = row[R0:R0 + no]
             _observe_pod(y, sig, params[b], vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
-            _emit(b, raw, noise[b], hist, ib, obs)
+            _emit(b, raw, noise, hist, ib, obs)
 
     def quarter_task_step(fb, lay, actions, params, grids, feats, work, task, sos, wk, noise, hist, ib, obs, dt, nsub):
         """As pod_task_step for quarter suspensions; column ``a`` = position [m], ``b`` = speed [m/s]."""
@@ -274,7 +282,7 @@ def _make_task_steps(parallel):
             ib[b, 1] = st
             raw = row[R0:R0 + no]
             _observe_quarter(y, sig, params[b], speed, task[T_STATE_OBS] != 0.0, raw)
-            _emit(b, raw, noise[b], hist, ib, obs)
+            _emit(b, raw, noise, hist, ib, obs)
 
     return pod_task_step, quarter_task_step
 

@@ -225,12 +225,11 @@ class SuspensionCore:
         self.work = ph.make_work(B)
         self.wk = np.zeros((B, n_corners, self.sos.shape[0], 2))
         self.hist = np.zeros((B, sensor_delay_steps + 1, self.n_obs))
-        self.ib = np.zeros((B, 2), dtype=np.int64)  # [steps since reset (delay ring), status]
+        self.ib = np.zeros((B, 3), dtype=np.int64)  # [steps since reset (delay ring), status, noise row]
         self._bind_views()
         self.obs = np.zeros((B, self.n_obs), dtype=np.float32)
         self.noise = np.zeros((B, _NOISE_CHUNK, self.n_obs))
-        self.noise_k = np.zeros(B, dtype=np.int64)
-        self._zero_noise = np.zeros((B, self.n_obs))
+        self._zero_noise = np.zeros((B, 1, self.n_obs))
         self._arange = np.arange(B)
         self.actions = np.zeros((B, self.n_act))
         n_grid = int(math.ceil(self.track_length_m / 0.25)) + 4
@@ -273,6 +272,7 @@ class SuspensionCore:
         if hasattr(self, "ib"):
             self.steps = self.ib[:, 0]
             self.status = self.ib[:, 1]
+            self.noise_k = self.ib[:, 2]
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -378,14 +378,18 @@ class SuspensionCore:
         Uses ``self.actions``; returns False if an active pod's action was not finite
         (that pod is then left as it was). Inactive pods must carry NaN actions.
         """
-        noise = self._next_noise_batch(active) if self._noisy else self._zero_noise
-        self._call(slice(None), self.control_dt_s, noise)
+        self._call(slice(None), self.control_dt_s, self.noise)
         if self.batch == 1 and active is None and self._profile is None:  # single-env fast path
             if self.status[0] < 0:
                 return False
+            if self.noise_k[0] >= _NOISE_CHUNK:
+                self._refill_noise(0)
             self.elapsed[0] += 1
             self.time_s[0] = self.elapsed[0] * self.control_dt_s
             return True
+        if self.noise_k.max() >= _NOISE_CHUNK:
+            for i in np.flatnonzero(self.noise_k >= _NOISE_CHUNK):
+                self._refill_noise(int(i))
         if active is None:
             if self.status.min() < 0:
                 return False
@@ -399,23 +403,6 @@ class SuspensionCore:
             for i in range(self.batch):
                 self.vref[i], self.dvref[i] = self._profile(float(self.time_s[i]))
         return True
-
-    def _next_noise_batch(self, active=None):
-        if self.batch == 1:  # single env: a basic slice is ~10x cheaper than fancy indexing
-            k = int(self.noise_k[0])
-            rows = self.noise[:, k]
-            if k + 1 >= _NOISE_CHUNK:
-                rows = rows.copy()
-                self._refill_noise(0)
-            else:
-                self.noise_k[0] = k + 1 if active is None else k + int(active[0])
-            return rows
-        rows = self.noise[self._arange, self.noise_k]
-        self.noise_k += 1 if active is None else active
-        if self.noise_k.max() >= _NOISE_CHUNK:
-            for i in np.flatnonzero(self.noise_k >= _NOISE_CHUNK):
-                self._refill_noise(int(i))
-        return rows
 
 
 def check_scenario(scenario):

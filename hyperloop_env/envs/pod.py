@@ -47,28 +47,37 @@ def split_kwargs(kwargs: dict, n_corners: int) -> tuple[dict, TaskConfig]:
     return kw, task
 
 
+_INFO_KEYS = (
+    ("body_acc_m_s2", ph.S_BODY_ACC),
+    ("primary_acc_m_s2", ph.S_PRIM_ACC),
+    ("air_gap_m", ph.S_GAP),
+    ("track_m", ph.S_TRACK),
+    ("suspension_travel_m", ph.S_TRAVEL),
+    ("actuator_force_N", ph.S_ACT),
+    ("damper_force_N", ph.S_DAMP),
+    ("actuator_power_W", ph.S_POWER),
+)
+# one gather puts the per-corner signals signal-major, so each info entry is a plain slice
+_GATHER = {
+    n: np.array([c * _NC + k for _, k in _INFO_KEYS for c in range(n)] + [n * _NC + 0, n * _NC + 2, n * _NC + 3])
+    for n in (1, 2)
+}
+
+
 def build_info(sig: np.ndarray, n_corners: int, time_s, terms: np.ndarray, status) -> dict:
     """``info`` of one pod from its signal row (copied, so later steps cannot change it)."""
-    s = sig.copy()
-    c = s[: n_corners * _NC].reshape(n_corners, _NC)
-    v = s[n_corners * _NC :]
-    return {
-        "body_acc_m_s2": c[:, ph.S_BODY_ACC],
-        "primary_acc_m_s2": c[:, ph.S_PRIM_ACC],
-        "air_gap_m": c[:, ph.S_GAP],
-        "track_m": c[:, ph.S_TRACK],
-        "suspension_travel_m": c[:, ph.S_TRAVEL],
-        "actuator_force_N": c[:, ph.S_ACT],
-        "damper_force_N": c[:, ph.S_DAMP],
-        "actuator_power_W": c[:, ph.S_POWER],
-        "pitch_rad": float(v[0]),
-        "speed_m_s": float(v[2]),
-        "position_m": float(v[3]),
-        "time_s": float(time_s),
-        "reward_terms": {"comfort": float(terms[0]), "effort": float(terms[1]), "travel": float(terms[2]),
-                         "gap": float(terms[3])},
-        "termination": tasks.TERMINATION_REASONS[int(status)],
-    }
+    s = sig[_GATHER[n_corners]]
+    n = n_corners
+    info = {name: s[i * n : (i + 1) * n] for i, (name, _) in enumerate(_INFO_KEYS)}
+    pitch, speed, pos = s[-3:].tolist()
+    t0, t1, t2, t3 = terms.tolist()
+    info["pitch_rad"] = pitch
+    info["speed_m_s"] = speed
+    info["position_m"] = pos
+    info["time_s"] = float(time_s)
+    info["reward_terms"] = {"comfort": t0, "effort": t1, "travel": t2, "gap": t3}
+    info["termination"] = tasks.TERMINATION_REASONS[int(status)]
+    return info
 
 
 class _SuspensionEnv(gym.Env):
@@ -119,12 +128,11 @@ class _SuspensionEnv(gym.Env):
             raise ValueError(f"action must have shape {self._act.shape}, got {a.shape}")
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be numeric, got dtype {a.dtype}")
-        if not np.isfinite(a).all():
+        if not tasks._finite_row(a):  # compiled check: a third of np.isfinite(a).all()'s cost
             raise ValueError(f"action contains NaN or inf: {a!r}")
         self._act[:] = a
         core = self.core
-        if not core.step():
-            raise ValueError(f"action contains NaN or inf: {a!r}")
+        core.step()
         status = int(core.status[0])
         if self.render_mode == "human":  # pragma: no cover - no human mode yet
             self.render()
