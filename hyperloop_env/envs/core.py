@@ -326,6 +326,22 @@ class SuspensionCore:
         self.noise_k[i] = 0
 
     # ------------------------------------------------------------------ API
+    def apply_reset_options(self, options: dict | None):
+        """Validate ``reset(options=...)``; a new scenario becomes the default for later resets.
+
+        Returns ``(scenario, track)`` for :meth:`reset_one`.
+        """
+        if not options:
+            return None, None
+        unknown = sorted(set(options) - {"scenario", "track"})
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['scenario', 'track']")
+        scenario = options.get("scenario")
+        if scenario is not None:
+            check_scenario(scenario)
+            self.scenario = scenario
+        return scenario, options.get("track")
+
     def reset_one(self, i: int, scenario: str | None = None, track: trk.TrackProfile | None = None):
         """Reset pod ``i``: new parameters (domain randomisation), new track, equilibrium state."""
         rng = self.rngs[i]

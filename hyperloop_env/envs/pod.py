@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 
 import gymnasium as gym
 import numpy as np
@@ -10,8 +9,8 @@ from gymnasium import spaces
 
 from .. import physics as ph
 from .. import tasks
-from ..params import ActuatorParams, QuarterParams, VehicleParams
-from .core import SCENARIOS, SuspensionCore, TaskConfig, check_scenario
+
+from .core import SuspensionCore, TaskConfig
 
 _NC = ph.N_CSIG
 
@@ -107,16 +106,7 @@ class _SuspensionEnv(gym.Env):
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         self.core.rngs[0] = self.np_random
-        scenario, track = None, None
-        if options:
-            unknown = sorted(set(options) - {"scenario", "track"})
-            if unknown:
-                raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['scenario', 'track']")
-            scenario = options.get("scenario")
-            if scenario is not None:
-                check_scenario(scenario)
-                self.core.scenario = scenario
-            track = options.get("track")
+        scenario, track = self.core.apply_reset_options(options)
         self.core.reset_one(0, scenario=scenario, track=track)
         self._needs_reset = False
         info = build_info(self.core.sig[0], self.n_corners, 0.0, self.core.terms[0], 0)

@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 
 from .. import physics as ph
 from .. import tasks
-from .core import SuspensionCore, check_scenario
+from .core import SuspensionCore
 from .pod import OBS_BOUND, PodEnv, QuarterSuspensionEnv, split_kwargs
 
 _NC = ph.N_CSIG
@@ -101,16 +101,7 @@ class _SuspensionVectorEnv(VectorEnv):
         for i, s in enumerate(seeds):
             if s is not None:  # None keeps that pod's generator, as SyncVectorEnv does
                 self.core.seed(i, s)
-        scenario, track = None, None
-        if options:
-            unknown = sorted(set(options) - {"scenario", "track"})
-            if unknown:
-                raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['scenario', 'track']")
-            scenario = options.get("scenario")
-            if scenario is not None:
-                check_scenario(scenario)
-                self.core.scenario = scenario
-            track = options.get("track")
+        scenario, track = self.core.apply_reset_options(options)
         for i in range(self.num_envs):
             self.core.reset_one(i, scenario=scenario, track=track)
         self._autoreset[:] = False
