@@ -1,0 +1,57 @@
+# SAC hyperparameters, keyed by env id (rl-baselines3-zoo layout).
+# Keys: agents/config.py (TRAINING_KEYS and SAC's constructor arguments); unknown keys are rejected.
+# Override with: python train.py --config my.yml   (same layout, or a flat dict of keys)
+
+hyperloop_env/HyperloopPod-v0:
+  # the env defaults: physical actuators (5 kN, 30 Hz lag), noisy sensor observations, roughness
+  env_kwargs:
+    actuators: physical
+    observe: sensors
+    scenario: roughness
+  # Budget: `python train.py` (no args) must finish in ~15 min on 2 CPU cores, benchmark included.
+  # Measured here (2-core VM, torch 2.13 CPU, 1 torch thread, VecNormalize, this config):
+  #   net [128, 128], batch 256, train_freq 1, gradient_steps 1: 141 env-steps/s on an idle machine
+  #   (one gradient step per env step); 87 env-steps/s over a whole 90k-step run while other jobs shared the cores.
+  #   For comparison (idle): [64, 64] 172/s; [256, 256] 73/s; [256, 256] with n_envs 4: 297 env-steps/s
+  #   (74 grad-steps/s); 2 torch threads: 35/s (OpenMP spinning; hence train.py --threads 1).
+  # 80k steps: ~570 s of training at 141/s, plus ~30 s for startup, the in-training evaluations, checkpoints and
+  # the final benchmark (6 controllers x 5 scenarios x 5 seeds: ~15 s) -> ~10 min idle, ~16 min when contended.
+  # Learning curve of this config (seed 0, Wk RMS on 2 held-out roughness seeds): 2.02 (10k), 1.45 (30k),
+  # 1.28 (50k), 1.13 (70k) m/s^2; passive 2.25, lead_pd 1.56, lqr (full state) 0.89 on the benchmark seeds.
+  n_timesteps: 80000
+  policy: MlpPolicy
+  policy_kwargs: "dict(net_arch=[128, 128])"
+  learning_rate: 0.0003
+  buffer_size: 100000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 2000
+  ent_coef: auto
+  n_envs: 1
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  frame_stack: 1
+  residual: false
+  eval_freq: 10000
+  eval_seeds: 2
+  checkpoint_freq: 10000
+  benchmark_seeds: 5
+
+hyperloop_env/QuarterSuspension-v0:
+  env_kwargs: {}
+  n_timesteps: 80000
+  policy: MlpPolicy
+  policy_kwargs: "dict(net_arch=[128, 128])"
+  learning_rate: 0.0003
+  buffer_size: 100000
+  batch_size: 256
+  gamma: 0.98
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 2000
+  n_envs: 1
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  eval_freq: 10000
+  checkpoint_freq: 10000

@@ -1,0 +1,182 @@
+"""Residual mode: the agent acts on top of a classical controller.
+
+The agent's action ``a`` (in [-1, 1]) is added to the base controller's action
+``u_base`` (by default the paper's lead + PD, ``"lead_pd"``)::
+
+    env action = clip(u_base + scale * a, -1, 1)
+
+The base controller runs on the same (raw) observation the env returns and is
+reset with the episode, so with ``scale = 0`` the residual env is exactly the base
+controller's closed loop, and an untrained agent (a ≈ 0) starts from it.
+
+* :class:`ResidualWrapper`: a Gymnasium wrapper of one env (training through
+  ``DummyVecEnv``).
+* :class:`VecResidualWrapper`: the same for an SB3 ``VecEnv`` (the native batched
+  vector env), with one batched base controller.
+* :class:`ResidualPolicy`: a trained residual agent as a plain controller on the raw
+  env (``predict``), so the shared evaluator treats it like any other.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+__all__ = ["ResidualWrapper", "VecResidualWrapper", "ResidualPolicy", "make_base_controller"]
+
+
+def make_base_controller(base, env):
+    """``base`` as a controller: a :func:`baselines.make_controller` name, built on ``env``, or an
+    object with ``predict`` (returned as is)."""
+    if isinstance(base, str):
+        try:
+            from baselines import make_controller
+        except ImportError as e:  # pragma: no cover - baselines ships with the project
+            raise ImportError(f"residual mode needs the baselines package for base={base!r}: {e}") from e
+        return make_controller(base, env)
+    if not callable(getattr(base, "predict", None)):
+        raise ValueError(f"base must be a controller name or have predict(), got {base!r}")
+    return base
+
+
+def _check_scale(scale) -> float:
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating)) or not math.isfinite(scale) \
+            or scale < 0:
+        raise ValueError(f"scale must be a finite number >= 0, got {scale!r}")
+    return float(scale)
+
+
+def _combine(base_action, residual_action, scale: float) -> np.ndarray:
+    a = np.clip(np.asarray(residual_action, dtype=np.float64), -1.0, 1.0)
+    u = np.asarray(base_action, dtype=np.float64).reshape(a.shape)
+    return np.clip(u + scale * a, -1.0, 1.0).astype(np.float32)
+
+
+def _reset_controller(ctrl):
+    reset = getattr(ctrl, "reset", None)
+    if callable(reset):
+        reset()
+
+
+class ResidualWrapper(gym.Wrapper):
+    """Env whose action is a residual on a base controller's action.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A hyperloop_env env (``Box(-1, 1)`` actions).
+    base : str or controller
+        A :func:`baselines.make_controller` name (built on ``env``) or an object with
+        SB3's ``predict``. Default ``"lead_pd"``.
+    scale : float
+        Weight of the agent's action (>= 0). Default 0.5.
+
+    The action and observation spaces are the env's. ``info`` gains
+    ``"base_action"`` and ``"env_action"`` (what the env was given).
+    """
+
+    def __init__(self, env: gym.Env, base="lead_pd", scale: float = 0.5):
+        super().__init__(env)
+        self.scale = _check_scale(scale)
+        self.base = make_base_controller(base, env)
+        self._obs = None
+        self._start = True
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        _reset_controller(self.base)
+        self._obs, self._start = obs, True
+        return obs, info
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        base_action, _ = self.base.predict(self._obs, episode_start=self._start, deterministic=True)
+        self._start = False
+        env_action = _combine(base_action, action, self.scale)
+        obs, reward, terminated, truncated, info = self.env.step(env_action)
+        self._obs = obs
+        info = dict(info, base_action=np.asarray(base_action, dtype=np.float32), env_action=env_action)
+        return obs, reward, terminated, truncated, info
+
+
+class VecResidualWrapper(VecEnvWrapper):
+    """:class:`ResidualWrapper` for an SB3 ``VecEnv``: one batched base controller for all envs.
+
+    ``base`` is a controller name (built on ``venv``) or an object whose ``predict``
+    takes a batch ``(n_envs, n_obs)`` with per-env ``episode_start``.
+    """
+
+    def __init__(self, venv, base="lead_pd", scale: float = 0.5):
+        super().__init__(venv)
+        self.scale = _check_scale(scale)
+        self.base = make_base_controller(base, venv)
+        self._obs = None
+        self._starts = np.ones(self.num_envs, dtype=bool)
+
+    def reset(self):
+        obs = self.venv.reset()
+        _reset_controller(self.base)
+        self._obs = obs
+        self._starts = np.ones(self.num_envs, dtype=bool)
+        return obs
+
+    def step_async(self, actions):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        base_actions, _ = self.base.predict(self._obs, episode_start=self._starts, deterministic=True)
+        self.venv.step_async(_combine(base_actions, actions, self.scale))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs = obs
+        self._starts = np.asarray(dones, dtype=bool).copy()  # SB3 VecEnvs return the reset obs of finished envs
+        return obs, rewards, dones, infos
+
+
+class ResidualPolicy:
+    """A residual agent as a controller on the raw env: ``clip(base + scale * model, -1, 1)``.
+
+    Parameters
+    ----------
+    model
+        Anything with SB3's ``predict`` that maps the raw observation to the residual
+        action: an SB3 model trained without normalisation, or the
+        :class:`agents.policy.TrainedPolicy` that wraps a normalised one.
+    base_controller
+        The controller the model was trained on (an object with ``predict``, taking
+        the same observations in single or batched form).
+    scale : float
+        The training scale.
+
+    ``predict`` accepts one observation ``(n_obs,)`` or a batch ``(N, n_obs)`` and
+    returns float32 actions of the same leading shape and the model's state.
+    """
+
+    def __init__(self, model, base_controller, scale: float = 0.5):
+        if not callable(getattr(model, "predict", None)):
+            raise ValueError(f"model must have predict(), got {model!r}")
+        if not callable(getattr(base_controller, "predict", None)):
+            raise ValueError(f"base_controller must have predict(), got {base_controller!r}")
+        self.model = model
+        self.base = base_controller
+        self.scale = _check_scale(scale)
+        observe = getattr(model, "observe", None) or getattr(base_controller, "observe", None)
+        if observe is not None:
+            self.observe = observe  # the evaluator builds its env in this observation mode
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        base_action, _ = self.base.predict(observation, episode_start=episode_start, deterministic=True)
+        residual, state = self.model.predict(observation, state=state, episode_start=episode_start,
+                                             deterministic=deterministic)
+        return _combine(base_action, residual, self.scale), state
+
+    def reset(self):
+        _reset_controller(self.base)
+        _reset_controller(self.model)
+
+    def __repr__(self) -> str:
+        return f"ResidualPolicy(model={self.model!r}, base={self.base!r}, scale={self.scale})"
