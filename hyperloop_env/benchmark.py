@@ -5,15 +5,23 @@
 DIR/metrics.json, DIR/metrics.csv (a row per controller x scenario x seed, units in
 the column names) and DIR/report.md with figures. The directory is written whole or
 not at all (built in a temporary sibling, then renamed into place).
+
+``--backend local`` (a process pool) or ``--backend ray [--address auto|HOST:PORT]``
+spreads the (controller, scenario) pairs over workers; each pair is the same
+:func:`~hyperloop_env.evaluation.rollout` as in the default serial loop, and the
+results are put back in the serial order, so metrics.json (but for ``elapsed_s``)
+and the report are the same (see docs/distributed.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import os
+import pickle
 import shutil
 import sys
 import tempfile
@@ -27,6 +35,7 @@ from .envs.core import SCENARIOS
 from .evaluation import EVAL_SEED_BASE, episode_metrics, rollout, summarize
 
 DEFAULT_CONTROLLERS = ("passive", "lead", "lead_pd", "skyhook", "lqr")
+BACKENDS = ("serial", "local", "ray")
 
 
 def _progress(total, enabled):
@@ -106,32 +115,48 @@ def _jsonable(x):
 
 def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None = None, scenarios=("roughness",),
                   seeds=None, out_dir=None, reference: str | None = "passive", progress: bool = True,
-                  curve=None) -> dict:
+                  curve=None, backend: str = "serial", address: str | None = None,
+                  max_workers: int | None = None) -> dict:
     """Evaluate each policy on scenarios x seeds; write the report to ``out_dir`` (if given).
 
     ``policies`` maps a name to anything with ``predict`` (or to a baseline name
-    string, built with :func:`make_baseline`). Returns the metrics dict (rows +
-    summary) that metrics.json holds.
+    string, built with :func:`make_baseline`, or a :class:`ModelSpec`). Returns the
+    metrics dict (rows + summary) that metrics.json holds.
+
+    ``backend``: "serial" (the in-process loop), "local" (a process pool of
+    ``max_workers``, default one per CPU) or "ray" (``ray.init(address=address)``,
+    or a local Ray instance of ``max_workers`` CPUs). The parallel backends
+    evaluate each (controller, scenario) pair in a worker: baseline names and
+    model specs are built there, other policies must be picklable.
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     env_kwargs = dict(env_kwargs or {})
     seeds = list(seeds if seeds is not None else range(EVAL_SEED_BASE, EVAL_SEED_BASE + 5))
     scenarios = list(scenarios)
     for sc in scenarios:
         if sc not in SCENARIOS:
             raise ValueError(f"unknown scenario {sc!r}; choose from {', '.join(SCENARIOS)}")
-    built = {}
-    for name, pol in policies.items():
-        built[name] = make_baseline(pol, env_id, env_kwargs) if isinstance(pol, str) else pol
-    bar = _progress(len(built) * len(scenarios), progress)
-    metrics, records = [], []
-    t0 = time.perf_counter()
-    for name, pol in built.items():
-        for sc in scenarios:
-            recs = rollout(pol, env_id, env_kwargs, sc, seeds, name=name)
-            metrics.extend(episode_metrics(r, curve) for r in recs)
-            records.extend(recs)
-            if bar is not None:
-                bar.update(1)
+    if backend != "serial":
+        built = dict(policies)  # names and specs are built in the workers
+        bar = _progress(len(built) * len(scenarios), progress)
+        t0 = time.perf_counter()
+        metrics, records = _evaluate_parallel(built, env_id, env_kwargs, scenarios, seeds, curve, backend, address,
+                                              max_workers, bar)
+    else:
+        built = {}
+        for name, pol in policies.items():
+            built[name] = make_baseline(pol, env_id, env_kwargs) if isinstance(pol, str) else pol
+        bar = _progress(len(built) * len(scenarios), progress)
+        metrics, records = [], []
+        t0 = time.perf_counter()
+        for name, pol in built.items():
+            for sc in scenarios:
+                recs = rollout(pol, env_id, env_kwargs, sc, seeds, name=name)
+                metrics.extend(episode_metrics(r, curve) for r in recs)
+                records.extend(recs)
+                if bar is not None:
+                    bar.update(1)
     if bar is not None:
         bar.close()
     elapsed = time.perf_counter() - t0
@@ -143,6 +168,99 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
     if out_dir is not None:
         _write_atomic_dir(Path(out_dir), lambda d: _write_report(d, result, metrics, records, curve))
     return result
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelSpec:
+    """A trained model to evaluate, loaded in the worker (:func:`load_model_policy`) rather than pickled."""
+
+    path: str
+
+
+def evaluate_pair(policy, name: str, env_id: str, env_kwargs: dict, scenario: str, seeds, curve=None):
+    """One (controller, scenario) pair of a benchmark, for a worker process.
+
+    ``policy``: a baseline name, a :class:`ModelSpec` or a policy object. Returns
+    (the metrics of each seed, the record of the first seed: the only one the
+    time-response figure draws, which keeps what travels back small).
+    """
+    _one_thread_per_worker()
+    if isinstance(policy, str):
+        policy = make_baseline(policy, env_id, env_kwargs)
+    elif isinstance(policy, ModelSpec):
+        policy = load_model_policy(policy.path, env_id, env_kwargs)
+    recs = rollout(policy, env_id, env_kwargs, scenario, seeds, name=name)
+    return [episode_metrics(r, curve) for r in recs], recs[:1]
+
+
+def _one_thread_per_worker():
+    # the workers already run in parallel; numba's and torch's own thread pools would oversubscribe the CPUs
+    # (the per-pod kernels are independent, so the thread count does not change the results)
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except (ImportError, ValueError):  # pragma: no cover
+        pass
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
+def _evaluate_parallel(policies, env_id, env_kwargs, scenarios, seeds, curve, backend, address, max_workers, bar):
+    """(metrics, records) of every (controller, scenario) pair, in the serial loop's order."""
+    for name, pol in policies.items():
+        if isinstance(pol, (str, ModelSpec)):
+            continue
+        try:
+            if backend == "ray":
+                import cloudpickle
+
+                cloudpickle.dumps(pol)
+            else:
+                pickle.dumps(pol)
+        except Exception as e:  # noqa: BLE001
+            raise TypeError(f"policy {name!r} cannot be sent to a {backend} worker ({type(e).__name__}: {e}); "
+                            "pass a baseline name, a ModelSpec or a picklable object, or use backend='serial'") from e
+    pairs = [(name, sc) for name in policies for sc in scenarios]
+    args = [(policies[name], name, env_id, env_kwargs, sc, seeds, curve) for name, sc in pairs]
+    results = []
+    if backend == "ray":
+        import ray
+
+        started = not ray.is_initialized()
+        if address:
+            ray.init(address=address, ignore_reinit_error=True)
+        else:
+            ray.init(num_cpus=max_workers, include_dashboard=False, ignore_reinit_error=True)
+        try:
+            task = ray.remote(num_cpus=1)(evaluate_pair)
+            refs = [task.remote(*a) for a in args]
+            waiting = list(refs)
+            while waiting:
+                ready, waiting = ray.wait(waiting, num_returns=1)
+                if bar is not None:
+                    bar.update(len(ready))
+            results = ray.get(refs)
+        finally:
+            if started:
+                ray.shutdown()
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        workers = max_workers or os.cpu_count() or 1
+        with ProcessPoolExecutor(max_workers=min(workers, len(args)),
+                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(evaluate_pair, *a) for a in args]
+            for _ in as_completed(futures):
+                if bar is not None:
+                    bar.update(1)
+            results = [f.result() for f in futures]
+    metrics, records = [], []
+    for ms, recs in results:
+        metrics.extend(ms)
+        records.extend(recs)
+    return metrics, records
 
 
 def _write_report(d: Path, result, metrics, records, curve):
@@ -210,6 +328,13 @@ def build_parser():
     p.add_argument("--reference", default="passive", help="controller for paired differences")
     p.add_argument("--out", default="benchmark_out")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--backend", choices=BACKENDS, default="serial",
+                   help="serial (in-process, default), local (process pool) or ray: spread the (controller, "
+                        "scenario) pairs over workers")
+    p.add_argument("--address", default=None, help="Ray cluster address (auto or HOST:PORT; default: a local "
+                                                   "Ray instance)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local: pool size; ray without --address: CPUs of the local instance (default: all CPUs)")
     return p
 
 
@@ -220,6 +345,8 @@ def main(argv=None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.address and args.backend != "ray":
+        parser.error("--address is a Ray cluster address: it needs --backend ray")
     if args.env not in gym.registry:
         ids = sorted(k for k in gym.registry if k.startswith("hyperloop_env/"))
         parser.error(f"unknown env id {args.env!r}; registered: {', '.join(ids)}")
@@ -245,11 +372,14 @@ def main(argv=None) -> int:
             policies[name] = load_model_policy(path, args.env, env_kwargs)
         except (FileNotFoundError, ValueError, OSError) as e:
             parser.error(f"cannot load model {path!r}: {e}")
+        if args.backend != "serial":
+            policies[name] = ModelSpec(str(Path(path).resolve()))  # loaded (checked above) again in the worker
     if not policies:
         parser.error("nothing to evaluate: give --controllers and/or --model")
     try:
         res = run_benchmark(policies, args.env, env_kwargs, scenarios, args.seeds, args.out,
-                            reference=args.reference, progress=not args.no_progress)
+                            reference=args.reference, progress=not args.no_progress, backend=args.backend,
+                            address=args.address, max_workers=args.workers)
     except ValueError as e:
         parser.error(str(e))
     print(f"benchmark: {len(res['rows'])} episodes in {res['meta']['elapsed_s']:.1f} s; "

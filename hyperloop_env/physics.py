@@ -32,9 +32,16 @@ damper ``F_b`` (passive ``b_s (ż_s − ż_p)``); actuator ``F_a``. Primary:
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    # numba's OpenMP layer shares its thread pool with torch and silently raises torch's
+    # thread count, which slows SB3 training 3-4x on 2 cores; the workqueue layer does not
+    # (and measured faster for these kernels). Set NUMBA_THREADING_LAYER to override.
+    numba.config.THREADING_LAYER = "workqueue"
 
 from .params import ActuatorParams, QuarterParams, VehicleParams
 
