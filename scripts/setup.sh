@@ -12,7 +12,7 @@ stamp=.venv/.hyperloop_env_installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   python -m pip install -q --upgrade pip
   # CPU build of torch first: a plain `torch` requirement can pull a multi-GB CUDA build.
-  python -m pip install -q "torch==2.13.0" || python -m pip install -q torch --index-url https://download.pytorch.org/whl/cpu
+  python -m pip install -q "torch==2.13.0"
   python -m pip install -q -e ".[test,distributed]"
   touch "$stamp"
 fi
