@@ -515,11 +515,8 @@ class RayBackend:
     name = "ray"
 
     def __init__(self, address: str | None, num_cpus: int | None, cpus_per_trial: int):
-        try:
-            import ray
-        except ImportError:
-            raise CLIError("--backend ray needs Ray: pip install 'hyperloop_env[distributed]' "
-                           "(or use --backend local)") from None
+        import ray
+
         self.ray = ray
         self.started = not ray.is_initialized()
         if address:
@@ -1066,6 +1063,12 @@ def _run(args) -> int:
         env_id = resolve_env_id(args.env)
     except TrainCLIError as e:
         raise CLIError(str(e)) from None
+    if args.backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise CLIError("--backend ray needs Ray: pip install 'hyperloop_env[distributed]' "
+                           "(or use --backend local)") from None
     train_args = _train_args(args, env_id)
     _check_train_args(train_args, args.algo)
     fail = _fail_spec(os.environ.get(FAIL_ENV))
