@@ -1065,7 +1065,7 @@ def _run(args) -> int:
         raise CLIError(str(e)) from None
     if args.backend == "ray":
         try:
-            import ray  # noqa: F401
+            __import__("ray")  # before anything is written
         except ImportError:
             raise CLIError("--backend ray needs Ray: pip install 'hyperloop_env[distributed]' "
                            "(or use --backend local)") from None
