@@ -154,22 +154,15 @@ def _parse_algos(text: str) -> list[str]:
 
 def _parse_train_seeds(text: str) -> list[int]:
     """``N`` (seeds 0..N-1), ``A-B`` or ``A,B,C``; all in [0, 1_000_000)."""
+    from hyperloop_env.evaluation import parse_seed_spec
+
     from .config import EVAL_SEED_BASE
 
-    text = text.strip()
     try:
-        if "," in text:
-            seeds = [int(s) for s in text.split(",") if s.strip()]
-        elif "-" in text[1:]:
-            a, b = text.split("-", 1)
-            seeds = list(range(int(a), int(b) + 1))
-        else:
-            n = int(text)
-            if n < 1:
-                raise ValueError
-            seeds = list(range(n))
+        spec = parse_seed_spec(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected N (seeds 0..N-1), A-B or A,B,C, got {text!r}") from None
+    seeds = spec if isinstance(spec, list) else list(range(spec))
     seeds = list(dict.fromkeys(seeds))
     bad = [s for s in seeds if not 0 <= s < EVAL_SEED_BASE]
     if bad or not seeds:

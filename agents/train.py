@@ -78,23 +78,15 @@ def _warn(msg: str):
 
 def _parse_seeds(text: str) -> list[int]:
     """``N`` (a count: N seeds from 1_000_000; a number >= 1_000_000 is that one seed), ``A-B`` or ``A,B,C``."""
-    text = text.strip()
+    from hyperloop_env.evaluation import parse_seed_spec
+
     try:
-        if "," in text:
-            seeds = [int(s) for s in text.split(",") if s.strip()]
-        elif "-" in text[1:]:
-            a, b = text.split("-", 1)
-            seeds = list(range(int(a), int(b) + 1))
-        else:
-            n = int(text)
-            if n < 1:
-                raise ValueError
-            seeds = [n] if n >= cfg.EVAL_SEED_BASE else cfg.seed_list(n)
+        spec = parse_seed_spec(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected N, A-B or A,B,C (integers), got {text!r}") from None
-    if not seeds:
-        raise argparse.ArgumentTypeError(f"no seeds in {text!r}")
-    return seeds
+    if isinstance(spec, list):
+        return spec
+    return [spec] if spec >= cfg.EVAL_SEED_BASE else cfg.seed_list(spec)
 
 
 def _parse_scenarios(text: str) -> list[str]:

@@ -32,7 +32,7 @@ import numpy as np
 
 from . import POD_ID
 from .envs.core import SCENARIOS
-from .evaluation import EVAL_SEED_BASE, episode_metrics, rollout, summarize
+from .evaluation import EVAL_SEED_BASE, episode_metrics, parse_seed_spec, rollout, summarize
 
 DEFAULT_CONTROLLERS = ("passive", "lead", "lead_pd", "skyhook", "lqr")
 BACKENDS = ("serial", "local", "ray")
@@ -300,19 +300,11 @@ def evaluate_summary(policy, env_id: str, env_kwargs: dict, scenarios=("roughnes
 
 def _parse_seeds(text: str) -> list[int]:
     """``N`` (N evaluation seeds from EVAL_SEED_BASE), ``a-b`` or ``a,b,c``."""
-    text = text.strip()
     try:
-        if "," in text:
-            return [int(s) for s in text.split(",")]
-        if "-" in text[1:]:
-            a, b = text.split("-", 1)
-            return list(range(int(a), int(b) + 1))
-        n = int(text)
+        spec = parse_seed_spec(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--seeds must be N, A-B or A,B,C; got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--seeds must be >= 1, got {n}")
-    return list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + n))
+        raise argparse.ArgumentTypeError(f"--seeds must be N >= 1, A-B or A,B,C; got {text!r}") from None
+    return spec if isinstance(spec, list) else list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + spec))
 
 
 def build_parser():

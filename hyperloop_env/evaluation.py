@@ -31,13 +31,32 @@ import numpy as np
 
 from . import criteria, spectra, stats
 
-__all__ = ["EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize", "EVAL_SEED_BASE"]
+__all__ = ["parse_seed_spec", "EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize", "EVAL_SEED_BASE"]
 
 #: evaluation seeds start here; training seeds stay below (disjoint by construction)
 EVAL_SEED_BASE = 1_000_000
 
 _RECORD_KEYS = ("body_acc_m_s2", "suspension_travel_m", "air_gap_m", "actuator_force_N", "damper_force_N",
                 "actuator_power_W", "track_m")
+
+
+def parse_seed_spec(text: str) -> list[int] | int:
+    """The seed grammar shared by the CLIs: ``A-B`` or ``A,B,C`` give a list of seeds,
+    a bare ``N`` gives the int N (each CLI says what a count means). ValueError if malformed."""
+    text = text.strip()
+    if "," in text:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    elif "-" in text[1:]:
+        a, b = text.split("-", 1)
+        seeds = list(range(int(a), int(b) + 1))
+    else:
+        n = int(text)
+        if n < 1:
+            raise ValueError(f"a seed count must be >= 1, got {n}")
+        return n
+    if not seeds:
+        raise ValueError(f"no seeds in {text!r}")
+    return seeds
 
 
 @dataclass
