@@ -255,8 +255,17 @@ class ActuatorParams:
     """Range of the damper command: action ±1 asks for b_s·v ± this force."""
     damper_min_N_s_per_m: float = 5_000.0
     """c_min of the physical semi-active damper (about 0.1 b_s)."""
-    damper_max_N_s_per_m: float = 200_000.0
-    """c_max of the physical semi-active damper (about 4 b_s)."""
+    damper_max_N_s_per_m: float = 80_000.0
+    """c_max of the physical semi-active damper (about 1.6 b_s).
+
+    Not higher, because the damper between the 50 kg primary and the body is the
+    stiffest term of the model: at ``c`` its mode decays at ``λ = c (1/m_p + 1/m_body)``
+    (1660 s⁻¹ at 8e4). The default RK4 step (5 ms / 4 substeps) resolves it up to
+    ``λh ≈ 2.6`` (m_p −20 % with domain randomisation included); an earlier 2e5 put
+    the body acceleration under a saturated damper 38 % off the converged solution.
+    The env refuses a combination beyond RK4's stability limit (``SuspensionCore``),
+    and ``tests/test_envs.py`` checks 4 substeps against 32 under a stiff damper.
+    """
 
     def __post_init__(self):
         if self.mode not in ("ideal", "physical"):

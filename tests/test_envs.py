@@ -756,3 +756,52 @@ def test_next_step_autoreset_info_describes_the_reset_pod():
 
 def test_termination_reasons_are_documented():
     assert set(tasks.TERMINATION_REASONS.values()) >= {None, "contact", "travel_limit", "non_finite"}
+
+
+# ---------------------------------------------------------------------------------------------
+# Integrator under the stiffest input: a saturated semi-active damper (c -> c_max)
+
+
+def _acc_rms(env_id, substeps, action, seed=3, **kw):
+    env = gym.make(env_id, substeps=substeps, sensor_noise=0.0, **kw)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(0)
+    acc = []
+    for _ in range(400):
+        a = rng.uniform(-1, 1, env.action_space.shape) if action is None else action
+        _, _, term, _, info = env.step(np.asarray(a, dtype=np.float32))
+        acc.append(info["body_acc_m_s2"])
+        assert not term
+    return float(np.sqrt(np.mean(np.square(acc))))
+
+
+@pytest.mark.parametrize("env_id", [hyperloop_env.POD_ID, hyperloop_env.QUARTER_ID])
+@pytest.mark.parametrize("damper", [1.0, -1.0, None])
+def test_default_step_resolves_a_saturated_damper(env_id, damper):
+    """Body acceleration at the default 4 substeps within 1 % of 32 substeps, damper held at +-1 or random.
+
+    With c_max = 2e5 N s/m this was 38 % off (the damper mode at 4150 1/s is beyond RK4 at 1.25 ms).
+    """
+    n = 2 if env_id == hyperloop_env.POD_ID else 1
+    action = None if damper is None else [0.0, damper] * n
+    ref = _acc_rms(env_id, 32, action)
+    assert _acc_rms(env_id, 4, action) == pytest.approx(ref, rel=0.01)
+
+
+def test_light_primary_with_stiff_damper_still_resolved():
+    """The worst corner of domain randomisation (m_p - 20 %) passes the guard and stays accurate."""
+    q = QuarterParams().scaled(0.8, 0.8, 1.0)
+    ref = _acc_rms(hyperloop_env.QUARTER_ID, 32, [0.0, 1.0], quarter=q)
+    assert _acc_rms(hyperloop_env.QUARTER_ID, 4, [0.0, 1.0], quarter=q) == pytest.approx(ref, rel=0.01)
+
+
+def test_integration_step_that_cannot_resolve_the_damper_is_refused():
+    with pytest.raises(ValueError, match="damper mode.*raise substeps to at least 4"):
+        gym.make(hyperloop_env.POD_ID, substeps=3)
+    with pytest.raises(ValueError, match="domain_randomization=0.2"):
+        gym.make(hyperloop_env.POD_ID, substeps=3, domain_randomization=0.2)
+    stiff = ActuatorParams(damper_max_N_s_per_m=2e5)
+    with pytest.raises(ValueError, match="damper_max_N_s_per_m"):
+        gym.make(hyperloop_env.QUARTER_ID, actuators=stiff)
+    gym.make(hyperloop_env.QUARTER_ID, actuators=stiff, substeps=8)  # fine with a shorter step
+    gym.make(hyperloop_env.POD_ID, actuators="ideal", substeps=2)  # ideal: only b_s (1046 1/s)

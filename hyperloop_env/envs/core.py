@@ -83,6 +83,37 @@ def make_speed_profile(speed_m_s: float, speed_profile) -> Callable[[float], tup
     return prof, float(speeds[0])
 
 
+#: RK4's stability limit on the negative real axis is |λh| = 2.785; keep a margin
+RK4_STIFFNESS_LIMIT = 2.7
+
+
+def _check_rk4_step(dt, substeps, n_corners, vehicle, quarter, actuators, dr):
+    """Refuse an integration step that cannot resolve the fastest mode (the damper).
+
+    The stiffest term is the damper between the primary and the body: with damping
+    ``c`` its mode decays at ``λ = c (1/m_p + 1/m_body)`` (the −1015 s⁻¹ pole of
+    §2.3 at b_s). A semi-active damper in physical mode can reach ``c_max``; domain
+    randomisation can make the masses lighter by the factor ``1 − dr``.
+    """
+    h = dt / substeps
+    q = vehicle.corner_params if n_corners == 2 else quarter
+    c = q.secondary_damping_N_s_per_m
+    if actuators.mode == "physical":
+        c = max(c, actuators.damper_max_N_s_per_m)
+    if n_corners == 2:  # body mass seen at a corner: 1/m + (L/2)²/I
+        inv_body = 1.0 / vehicle.body_mass_kg + (0.5 * vehicle.spacing_m) ** 2 / vehicle.pitch_inertia_kg_m2
+    else:
+        inv_body = 1.0 / q.secondary_mass_kg
+    lam = c * (1.0 / q.primary_mass_kg + inv_body) / (1.0 - dr)
+    if lam * h > RK4_STIFFNESS_LIMIT:
+        raise ValueError(
+            f"integration step control_dt_s/substeps = {h:.4g} s cannot resolve the damper mode "
+            f"(c = {c:.4g} N s/m, {lam:.0f} 1/s with domain_randomization={dr}): λh = {lam * h:.2f} exceeds RK4's "
+            f"limit {RK4_STIFFNESS_LIMIT}; raise substeps to at least {math.ceil(lam * dt / RK4_STIFFNESS_LIMIT)}"
+            " or lower ActuatorParams.damper_max_N_s_per_m"
+        )
+
+
 class SuspensionCore:
     """B quarter suspensions (``n_corners=1``) or 3-DOF pods (``n_corners=2``)."""
 
@@ -127,11 +158,6 @@ class SuspensionCore:
             raise ValueError(f"control_dt_s must be > 0, got {control_dt_s!r}")
         if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if control_dt_s / substeps > 2.5e-3:
-            raise ValueError(
-                f"integration step control_dt_s/substeps = {control_dt_s / substeps:.4g} s is above 2.5 ms, "
-                "where RK4 goes unstable on the primary mode (-1015 rad/s); raise substeps"
-            )
         if not (episode_s > 0 and math.isfinite(episode_s)):
             raise ValueError(f"episode_s must be > 0, got {episode_s!r}")
         if not (0.0 <= domain_randomization < 1.0):
@@ -148,6 +174,7 @@ class SuspensionCore:
             raise ValueError(f"vehicle must be VehicleParams, got {vehicle!r}")
         if not isinstance(self.quarter, QuarterParams):
             raise ValueError(f"quarter must be QuarterParams, got {quarter!r}")
+        _check_rk4_step(control_dt_s, substeps, n_corners, self.vehicle, self.quarter, actuators, domain_randomization)
         self.actuators = actuators
         self.observe = observe
         self.linear = linear

@@ -189,7 +189,7 @@ class PodEnv(_SuspensionEnv):
     The all-zeros action is exactly the passive suspension of Table 2 (actuator off,
     damper at b_s). ``actuators="physical"`` (default): F_max = 5 kN with a 30 Hz
     first-order lag; the damper realises the commanded force projected onto the
-    dissipative set {c·v : 5e3 ≤ c ≤ 2e5 N s/m}. ``actuators="ideal"``: F_max = 50 kN,
+    dissipative set {c·v : 5e3 ≤ c ≤ 8e4 N s/m}. ``actuators="ideal"``: F_max = 50 kN,
     no lag, any damper force (the paper's ideal actuators). F_d = 20 kN in both.
 
     ## Observation Space
