@@ -72,8 +72,7 @@ def bench_physics(n_envs=1024):
         st = np.zeros((B, 12))
         st[:, 1] = 150.0
         args = (st, np.full(B, 150.0), np.zeros(B), np.zeros((B, 4)), np.tile(p, (B, 1)), np.zeros((B, 3400)),
-                np.zeros(B), np.full(B, 0.25), np.zeros((B, 4, 4)), 0.005, 4, np.zeros((B, ph.n_signals(2))),
-                ph.make_work(B))
+                np.zeros(B), np.full(B, 0.25), np.zeros((B, 4, 4)), 0.005, 4, np.zeros((B, ph.n_signals(2))))
         out[key] = _rate(lambda: fn(*args), batch=B)
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 

@@ -163,9 +163,11 @@ def quarter_param_vector(q: QuarterParams | None = None, act: ActuatorParams | N
 
 def pod_param_vector(v: VehicleParams | None = None, act: ActuatorParams | None = None, linear: bool = False):
     """Flat parameter row of one 3-DOF pod for the compiled kernels (P_MS holds the body mass m)."""
+    if linear:
+        raise ValueError("pod_param_vector: the pod has no linear kernel; use pod_state_space for its linear model")
     v = v or VehicleParams()
     act = act or ActuatorParams()
-    p = _common_vector(v.corner_params, act, linear)
+    p = _common_vector(v.corner_params, act, False)
     p[P_MS] = v.body_mass_kg
     p[P_I] = v.pitch_inertia_kg_m2
     p[P_L] = v.spacing_m
@@ -184,18 +186,24 @@ _FM = {"contract", "arcp", "reassoc", "afn"}
 
 
 @numba.njit(cache=True, inline="always", fastmath=_FM)
-def _corner(z_p, v_p, z_s, v_s, z_t, V, F_a, u_d, p, out):
-    """Forces of one corner. out = [F on primary, F on body, F_damper, drag, gap]."""
+def _corner_s(z_p, v_p, z_s, v_s, z_t, F_a, u_d, lift_v, drag_v, p):
+    """Forces of one corner (eq. 10 with eq. 1a in place of eq. 9) on scalars: (F on primary, F on body, F_damper, drag, gap).
+
+    With the speed factors of eq. 1a/1b,
+    ``lift_v = Λ_L V²/(V²+β²)`` and ``drag_v = Λ_D V/(V²+β²)``, computed once for both
+    corners. Scalars in, a tuple out: the pod's RK4 below then keeps its whole state
+    in registers, so the compiler can hoist every parameter load out of the substep
+    loop (with arrays it must assume the stores alias them); about 2x faster.
+    """
     gap = p[P_H0] + z_p - z_t
     if p[P_LINEAR] != 0.0:
         F_m = -p[P_KLIN] * (z_p - z_t)  # eq. 9
         # drag linearised about h0 too (K_xz of eq. 15), as in pod_state_space
-        drag = p[P_LD] * V / (V * V + p[P_BETA] ** 2) * math.exp(-p[P_ALPHA] * p[P_H0]) * (1.0 - p[P_ALPHA] * (z_p - z_t))
+        drag = drag_v * math.exp(-p[P_ALPHA] * p[P_H0]) * (1.0 - p[P_ALPHA] * (z_p - z_t))
     else:
         e = math.exp(-p[P_ALPHA] * gap)
-        den = V * V + p[P_BETA] ** 2
-        F_m = p[P_LL] * V * V / den * e - p[P_W]  # eq. 1a, gravity W_q balanced separately
-        drag = p[P_LD] * V / den * e  # eq. 1b
+        F_m = lift_v * e - p[P_W]  # eq. 1a, gravity W_q balanced separately
+        drag = drag_v * e  # eq. 1b
     v_rel = v_s - v_p
     F_b = p[P_BS] * v_rel + u_d
     if p[P_PHYS] != 0.0:
@@ -204,68 +212,119 @@ def _corner(z_p, v_p, z_s, v_s, z_t, V, F_a, u_d, p, out):
         hi = p[P_CMAX] * v_rel
         if lo > hi:
             lo, hi = hi, lo
-        if F_b < lo:
-            F_b = lo
-        elif F_b > hi:
-            F_b = hi
+        F_b = min(max(F_b, lo), hi)
     F_k = p[P_KS] * (z_s - z_p)
-    out[0] = F_k + F_b + F_m + F_a  # eq. 10a (+ actuator)
-    out[1] = -(F_k + F_b + F_a)  # eq. 10b (reaction on the body)
-    out[2] = F_b
-    out[3] = drag
-    out[4] = gap
+    return F_k + F_b + F_m + F_a, -(F_k + F_b + F_a), F_b, drag, gap  # eq. 10a (+ actuator), 10b
+
+
+@numba.njit(cache=True, inline="always", fastmath=_FM)
+def _quarter_rhs_s(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats):
+    """Right-hand side of eq. 10 (with eq. 1a) for one quarter; ``y`` a 5-tuple.
+
+    Returns ``(dy, z_t, gap, F_damper, drag)``.
+    """
+    z_t = track_elevation_at(x_pos, grid, x0, dx, feats)
+    inv = 1.0 / (V * V + p[P_BETA] ** 2)
+    fp, fb, Fd, drag, gap = _corner_s(y[0], y[1], y[2], y[3], z_t, y[4], u_d, p[P_LL] * V * V * inv,
+                                      p[P_LD] * V * inv, p)
+    dF = (F_cmd - y[4]) / p[P_TAU] if p[P_TAU] > 0.0 else 0.0
+    return (y[1], fp / p[P_MP], y[3], fb / p[P_MS], dF), z_t, gap, Fd, drag
 
 
 @numba.njit(cache=True, fastmath=_FM)
 def _quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
-    z_t = track_elevation_at(x_pos, grid, x0, dx, feats)
-    _corner(y[0], y[1], y[2], y[3], z_t, V, y[4], u_d, p, f)
-    dy[0] = y[1]
-    dy[1] = f[0] / p[P_MP]
-    dy[2] = y[3]
-    dy[3] = f[1] / p[P_MS]
-    if p[P_TAU] > 0.0:
-        dy[4] = (F_cmd - y[4]) / p[P_TAU]
-    else:
-        dy[4] = 0.0
+    """Array form of :func:`_quarter_rhs_s` (for solve_ivp): dy, and f = [., ., F_damper, drag, gap]."""
+    d, z_t, gap, Fd, drag = _quarter_rhs_s((y[0], y[1], y[2], y[3], y[4]), x_pos, V, F_cmd, u_d, p, grid, x0, dx,
+                                           feats)
+    for j in range(5):
+        dy[j] = d[j]
+    f[2], f[3], f[4] = Fd, drag, gap
     return z_t
+
+
+@numba.njit(cache=True, inline="always")
+def _axpy5(y, a, k):
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4])
+
+
+@numba.njit(cache=True, inline="always", fastmath=_FM)
+def _pod_rhs_s(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, e0):
+    """Right-hand side of eq. 13 for one pod; ``y`` a 12-tuple, ``e0 = exp(−α h0)``.
+
+    Returns ``(dy, P, drag, gap_f, gap_r, F_damper_f, F_damper_r)``.
+    """
+    L2 = 0.5 * p[P_L]
+    V = y[1]
+    inv = 1.0 / (V * V + p[P_BETA] ** 2)
+    lift_v = p[P_LL] * V * V * inv
+    drag_v = p[P_LD] * V * inv
+    z_tf = track_elevation_at(y[0] + L2, grid, x0, dx, feats)
+    z_tr = track_elevation_at(y[0] - L2, grid, x0, dx, feats)
+    fp0, fb0, Fd0, d0, g0 = _corner_s(y[6], y[7], y[2] + L2 * y[4], y[3] + L2 * y[5], z_tf, y[10], u_d0, lift_v,
+                                      drag_v, p)
+    fp1, fb1, Fd1, d1, g1 = _corner_s(y[8], y[9], y[2] - L2 * y[4], y[3] - L2 * y[5], z_tr, y[11], u_d1, lift_v,
+                                      drag_v, p)
+    m_tot = p[P_MTOT]
+    # propulsion: drag feed-forward at the equilibrium gap plus a speed loop (REFERENCE §3.5)
+    P = 2.0 * drag_v * e0 + m_tot * (dVref + p[P_KV] * (Vref - V))
+    drag = d0 + d1
+    if p[P_TAU] > 0.0:
+        dF0 = (F_cmd0 - y[10]) / p[P_TAU]
+        dF1 = (F_cmd1 - y[11]) / p[P_TAU]
+    else:
+        dF0 = 0.0
+        dF1 = 0.0
+    dy = (
+        V,
+        (P - drag) / m_tot,  # eq. 13, surge
+        y[3],
+        (fb0 + fb1) / p[P_MS],  # eq. 13, heave (gravity balanced, see params)
+        y[5],
+        # eq. 13, pitch: lift moments at ±L/2; drag and propulsion act in the levitation
+        # plane H below the centre of mass (nose down for drag, nose up for thrust)
+        (L2 * (fb0 - fb1) + p[P_H] * (P - drag)) / p[P_I],
+        y[7],
+        fp0 / p[P_MP],
+        y[9],
+        fp1 / p[P_MP],
+        dF0,
+        dF1,
+    )
+    return dy, P, drag, g0, g1, Fd0, Fd1
+
+
+@numba.njit(cache=True, inline="always")
+def _axpy12(y, a, k):
+    """``y + a k`` on 12-tuples (stays in registers)."""
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4], y[5] + a * k[5],
+            y[6] + a * k[6], y[7] + a * k[7], y[8] + a * k[8], y[9] + a * k[9], y[10] + a * k[10],
+            y[11] + a * k[11])
+
+
+@numba.njit(cache=True, inline="always")
+def _rk4_12(y, h, k1, k2, k3, k4):
+    c = h / 6.0
+    return (y[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), y[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            y[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), y[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            y[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]), y[5] + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            y[6] + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]), y[7] + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
+            y[8] + c * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8]), y[9] + c * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9]),
+            y[10] + c * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+            y[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]))
 
 
 @numba.njit(cache=True, fastmath=_FM)
 def _pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
-    L2 = 0.5 * p[P_L]
-    V = y[1]
-    z_tf = track_elevation_at(y[0] + L2, grid, x0, dx, feats)
-    z_tr = track_elevation_at(y[0] - L2, grid, x0, dx, feats)
-    z_sf = y[2] + L2 * y[4]
-    v_sf = y[3] + L2 * y[5]
-    z_sr = y[2] - L2 * y[4]
-    v_sr = y[3] - L2 * y[5]
-    _corner(y[6], y[7], z_sf, v_sf, z_tf, V, y[10], u_d0, p, f0)
-    _corner(y[8], y[9], z_sr, v_sr, z_tr, V, y[11], u_d1, p, f1)
-    m_tot = p[P_MTOT]
-    # propulsion: drag feed-forward at the equilibrium gap plus a speed loop (REFERENCE §3.5)
-    drag_ff = 2.0 * p[P_LD] * V / (V * V + p[P_BETA] ** 2) * math.exp(-p[P_ALPHA] * p[P_H0])
-    P = drag_ff + m_tot * (dVref + p[P_KV] * (Vref - V))
-    drag = f0[3] + f1[3]
-    dy[0] = V
-    dy[1] = (P - drag) / m_tot  # eq. 13, surge
-    dy[2] = y[3]
-    dy[3] = (f0[1] + f1[1]) / p[P_MS]  # eq. 13, heave (gravity balanced, see params)
-    dy[4] = y[5]
-    # eq. 13, pitch: lift moments at ±L/2; drag and propulsion act in the levitation
-    # plane H below the centre of mass (nose down for drag, nose up for thrust)
-    dy[5] = (L2 * (f0[1] - f1[1]) + p[P_H] * (P - drag)) / p[P_I]
-    dy[6] = y[7]
-    dy[7] = f0[0] / p[P_MP]
-    dy[8] = y[9]
-    dy[9] = f1[0] / p[P_MP]
-    if p[P_TAU] > 0.0:
-        dy[10] = (F_cmd0 - y[10]) / p[P_TAU]
-        dy[11] = (F_cmd1 - y[11]) / p[P_TAU]
-    else:
-        dy[10] = 0.0
-        dy[11] = 0.0
+    """Array form of :func:`_pod_rhs_s` (for solve_ivp and linearisation): dy, and per corner
+    f = [F on primary, F on body, F_damper, drag, gap] (the first two of them not filled)."""
+    yt = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
+    d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(yt, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats,
+                                              math.exp(-p[P_ALPHA] * p[P_H0]))
+    for j in range(12):
+        dy[j] = d[j]
+    f0[2], f0[4] = Fd0, g0
+    f1[2], f1[4] = Fd1, g1
+    f0[3] = f1[3] = 0.5 * drag
     return P
 
 
@@ -279,53 +338,49 @@ def _clip1(a):
 
 
 @numba.njit(cache=True, fastmath=_FM)
-def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig, work):
-    """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold)."""
-    n = 5
+def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
+    """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold).
+
+    The state lives in registers during the step (see :func:`_corner_s`).
+    """
     F_cmd = _clip1(a_act) * p[P_FMAX]
     u_d = _clip1(a_damp) * p[P_DRANGE]
     if p[P_TAU] <= 0.0:
         y[4] = F_cmd
     h = dt / nsub
-    # scratch rows come from the caller: allocating them here costs more than a substep
-    k1 = work[0, :n]
-    k2 = work[1, :n]
-    k3 = work[2, :n]
-    k4 = work[3, :n]
-    yt = work[4, :n]
-    f = work[5, :5]
+    s = (y[0], y[1], y[2], y[3], y[4])
     xp = x_pos
     vp0 = y[1]
     vs0 = y[3]
+    c = h / 6.0
     for _ in range(nsub):
-        _quarter_rhs(y, xp, V, F_cmd, u_d, p, grid, x0, dx, feats, k1, f)
-        for j in range(n):
-            yt[j] = y[j] + 0.5 * h * k1[j]
-        _quarter_rhs(yt, xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats, k2, f)
-        for j in range(n):
-            yt[j] = y[j] + 0.5 * h * k2[j]
-        _quarter_rhs(yt, xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats, k3, f)
-        for j in range(n):
-            yt[j] = y[j] + h * k3[j]
-        _quarter_rhs(yt, xp + h * V, V, F_cmd, u_d, p, grid, x0, dx, feats, k4, f)
-        for j in range(n):
-            y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        k1 = _quarter_rhs_s(s, xp, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+        k2 = _quarter_rhs_s(_axpy5(s, 0.5 * h, k1), xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+        k3 = _quarter_rhs_s(_axpy5(s, 0.5 * h, k2), xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+        k4 = _quarter_rhs_s(_axpy5(s, h, k3), xp + h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+        s = (s[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), s[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+             s[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), s[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+             s[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
         xp += h * V
-    z_t = _quarter_rhs(y, xp, V, F_cmd, u_d, p, grid, x0, dx, feats, k1, f)
+    d, z_t, gap, Fd, drag = _quarter_rhs_s(s, xp, V, F_cmd, u_d, p, grid, x0, dx, feats)
+    for j in range(5):
+        y[j] = s[j]
     if dt > 0.0:
         # accelerations are the mean over the control step (Δv/dt), as an averaging
         # (integrate-and-dump) accelerometer reports them: an end-of-step sample would
         # alias the content above the control Nyquist and could be gamed by a controller
-        k1[3] = (y[3] - vs0) / dt
-        k1[1] = (y[1] - vp0) / dt
-    sig[S_BODY_ACC] = k1[3]
-    sig[S_PRIM_ACC] = k1[1]
-    sig[S_GAP] = f[4]
+        a_s = (y[3] - vs0) / dt
+        a_p = (y[1] - vp0) / dt
+    else:
+        a_s, a_p = d[3], d[1]
+    sig[S_BODY_ACC] = a_s
+    sig[S_PRIM_ACC] = a_p
+    sig[S_GAP] = gap
     sig[S_TRACK] = z_t
     sig[S_TRAVEL] = y[2] - y[0]
     sig[S_TRAVEL_RATE] = y[3] - y[1]
     sig[S_ACT] = y[4]
-    sig[S_DAMP] = f[2]
+    sig[S_DAMP] = Fd
     sig[S_BODY_Z] = y[2]
     sig[S_PRIM_Z] = y[0]
     sig[S_POWER] = y[4] * (y[1] - y[3])
@@ -334,19 +389,19 @@ def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsu
     sig[o + 1] = 0.0
     sig[o + 2] = V
     sig[o + 3] = xp
-    sig[o + 4] = k1[3]
-    sig[o + 5] = f[3]
-    sig[o + 6] = f[3]
+    sig[o + 4] = a_s
+    sig[o + 5] = drag
+    sig[o + 6] = drag
     return xp
 
 
 @numba.njit(cache=True, fastmath=_FM)
-def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, work):
+def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
     """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold on the commands).
 
     ``action = [actuator_front, damper_front, actuator_rear, damper_rear]`` in [-1, 1].
+    The state lives in registers during the step (see :func:`_corner_s`).
     """
-    n = 12
     F0 = _clip1(action[0]) * p[P_FMAX]
     u0 = _clip1(action[1]) * p[P_DRANGE]
     F1 = _clip1(action[2]) * p[P_FMAX]
@@ -355,53 +410,45 @@ def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, 
         y[10] = F0
         y[11] = F1
     h = dt / nsub
-    k1 = work[0, :n]
-    k2 = work[1, :n]
-    k3 = work[2, :n]
-    k4 = work[3, :n]
-    yt = work[4, :n]
-    f0 = work[5, :5]
-    f1 = work[6, :5]
+    e0 = math.exp(-p[P_ALPHA] * p[P_H0])
     L2 = 0.5 * p[P_L]
+    s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
     v_c0 = y[3]
     w0 = y[5]
     vpf0 = y[7]
     vpr0 = y[9]
     for _ in range(nsub):
-        _pod_rhs(y, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k1, f0, f1)
-        for j in range(n):
-            yt[j] = y[j] + 0.5 * h * k1[j]
-        _pod_rhs(yt, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k2, f0, f1)
-        for j in range(n):
-            yt[j] = y[j] + 0.5 * h * k2[j]
-        _pod_rhs(yt, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k3, f0, f1)
-        for j in range(n):
-            yt[j] = y[j] + h * k3[j]
-        _pod_rhs(yt, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k4, f0, f1)
-        for j in range(n):
-            y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        k1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+        k2 = _pod_rhs_s(_axpy12(s, 0.5 * h, k1), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+        k3 = _pod_rhs_s(_axpy12(s, 0.5 * h, k2), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+        k4 = _pod_rhs_s(_axpy12(s, h, k3), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+        s = _rk4_12(s, h, k1, k2, k3, k4)
         Vref += h * dVref
-    P = _pod_rhs(y, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, k1, f0, f1)
+    d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)
+    for j in range(12):
+        y[j] = s[j]
     if dt > 0.0:  # mean accelerations over the control step (see _quarter_advance)
-        k1[3] = (y[3] - v_c0) / dt
-        k1[5] = (y[5] - w0) / dt
-        k1[7] = (y[7] - vpf0) / dt
-        k1[9] = (y[9] - vpr0) / dt
+        a_c = (y[3] - v_c0) / dt
+        a_w = (y[5] - w0) / dt
+        a_pf = (y[7] - vpf0) / dt
+        a_pr = (y[9] - vpr0) / dt
+    else:
+        a_c, a_w, a_pf, a_pr = d[3], d[5], d[7], d[9]
     for c in range(2):
         o = c * N_CSIG
         sgn = 1.0 if c == 0 else -1.0
-        f = f0 if c == 0 else f1
         ip = 6 + 2 * c
+        gap = g0 if c == 0 else g1
         z_s = y[2] + sgn * L2 * y[4]
         v_s = y[3] + sgn * L2 * y[5]
-        sig[o + S_BODY_ACC] = k1[3] + sgn * L2 * k1[5]
-        sig[o + S_PRIM_ACC] = k1[ip + 1]
-        sig[o + S_GAP] = f[4]
-        sig[o + S_TRACK] = p[P_H0] + y[ip] - f[4]  # h = h0 + z_p - z_t
+        sig[o + S_BODY_ACC] = a_c + sgn * L2 * a_w
+        sig[o + S_PRIM_ACC] = a_pf if c == 0 else a_pr
+        sig[o + S_GAP] = gap
+        sig[o + S_TRACK] = p[P_H0] + y[ip] - gap  # h = h0 + z_p - z_t
         sig[o + S_TRAVEL] = z_s - y[ip]
         sig[o + S_TRAVEL_RATE] = v_s - y[ip + 1]
         sig[o + S_ACT] = y[10 + c]
-        sig[o + S_DAMP] = f[2]
+        sig[o + S_DAMP] = Fd0 if c == 0 else Fd1
         sig[o + S_BODY_Z] = z_s
         sig[o + S_PRIM_Z] = y[ip]
         sig[o + S_POWER] = y[10 + c] * (y[ip + 1] - v_s)
@@ -410,8 +457,8 @@ def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, 
     sig[o + 1] = y[5]
     sig[o + 2] = y[1]
     sig[o + 3] = y[0]
-    sig[o + 4] = k1[3]
-    sig[o + 5] = f0[3] + f1[3]
+    sig[o + 4] = a_c
+    sig[o + 5] = drag
     sig[o + 6] = P
     return Vref
 
@@ -419,17 +466,17 @@ def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig, 
 def _make_batch(parallel: bool):
     rng_ = numba.prange if parallel else range
 
-    def quarter_batch(states, positions, speeds, actions, params, grids, x0s, dxs, feats, dt, nsub, signals, work):
+    def quarter_batch(states, positions, speeds, actions, params, grids, x0s, dxs, feats, dt, nsub, signals):
         for b in rng_(states.shape[0]):
             positions[b] = _quarter_advance(
                 states[b], positions[b], speeds[b], actions[b, 0], actions[b, 1], params[b],
-                grids[b], x0s[b], dxs[b], feats[b], dt, nsub, signals[b], work[b],
+                grids[b], x0s[b], dxs[b], feats[b], dt, nsub, signals[b],
             )
 
-    def pod_batch(states, vrefs, dvrefs, actions, params, grids, x0s, dxs, feats, dt, nsub, signals, work):
+    def pod_batch(states, vrefs, dvrefs, actions, params, grids, x0s, dxs, feats, dt, nsub, signals):
         for b in rng_(states.shape[0]):
             _pod_advance(states[b], vrefs[b], dvrefs[b], actions[b], params[b], grids[b], x0s[b], dxs[b], feats[b],
-                         dt, nsub, signals[b], work[b])
+                         dt, nsub, signals[b])
 
     return quarter_batch, pod_batch
 
@@ -440,11 +487,6 @@ pod_step_serial = numba.njit(cache=True)(_pb)
 _qb, _pb = _make_batch(True)
 quarter_step_parallel = numba.njit(cache=True, parallel=True)(_qb)
 pod_step_parallel = numba.njit(cache=True, parallel=True)(_pb)
-
-
-def make_work(batch: int) -> np.ndarray:
-    """Scratch memory for the batched step functions (one block per pod)."""
-    return np.empty((batch, 7, 12))
 
 
 def _as_batch(a, ndim, name, dtype=np.float64):
@@ -509,7 +551,7 @@ def quarter_step(states, positions_m, speeds_m_s, actions, params, tracks, dt_s,
     pos = np.ascontiguousarray(np.broadcast_to(positions_m, (B,)), dtype=float).copy()
     spd = np.ascontiguousarray(np.broadcast_to(speeds_m_s, (B,)), dtype=float)
     fn = quarter_step_parallel if parallel else quarter_step_serial
-    fn(states, pos, spd, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig, make_work(B))
+    fn(states, pos, spd, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig)
     return states, pos, sig
 
 
@@ -532,7 +574,7 @@ def pod_step(states, vref_m_s, dvref_m_s2, actions, params, tracks, dt_s, subste
     vr = np.ascontiguousarray(np.broadcast_to(vref_m_s, (B,)), dtype=float)
     dvr = np.ascontiguousarray(np.broadcast_to(dvref_m_s2, (B,)), dtype=float)
     fn = pod_step_parallel if parallel else pod_step_serial
-    fn(states, vr, dvr, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig, make_work(B))
+    fn(states, vr, dvr, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig)
     return states, sig
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from .physics import (
     N_CSIG,
+    N_PARAMS as N_PARAMS_,
     P_H0,
     P_FMAX,
     P_L,
@@ -188,101 +189,132 @@ def _observe_pod(y, sig, p, vref, state_obs, out):
 
 
 @numba.njit(cache=True)
-def _emit(b, raw, noise, hist, ib, obs):
+def _emit(row, lay, raw):
     """Sensor noise and delay: write the noisy reading into the ring, return the delayed one.
 
-    ``noise`` (B, chunk, n_obs) holds pre-drawn noise; pod b uses row ``ib[b, 2]`` and
-    moves on (the env refills a pod's chunk, from that pod's generator, when it is used up).
+    The row's noise block holds ``chunk`` pre-drawn noise rows; the pod uses row
+    ``noise_k`` and moves on (the env refills a pod's chunk, from that pod's generator,
+    when it is used up; past the end, with noise off, the zero row 0 is reused).
     """
-    D1 = hist.shape[1]
-    slot = ib[b, 0] % D1
-    k = ib[b, 2]
-    if k >= noise.shape[1]:  # not refilled (noise off): reuse the zero rows
+    no, D1, chunk = lay[L_NOBS], lay[L_D1], lay[L_CHUNK]
+    steps = int(row[lay[L_STEPS]])
+    slot = steps % D1
+    k = int(row[lay[L_NOISE_K]])
+    if k >= chunk:
         k = 0
-    for j in range(raw.shape[0]):
-        hist[b, slot, j] = raw[j] + noise[b, k, j]
-    ib[b, 2] = k + 1
-    read = (ib[b, 0] + 1) % D1  # the oldest entry (D steps ago)
-    for j in range(raw.shape[0]):
-        obs[b, j] = hist[b, read, j]
-    ib[b, 0] += 1
+    h0 = lay[L_HIST] + slot * no
+    n0 = lay[L_NOISE] + k * no
+    for j in range(no):
+        row[h0 + j] = raw[j] + row[n0 + j]
+    row[lay[L_NOISE_K]] = k + 1
+    r0 = lay[L_HIST] + ((steps + 1) % D1) * no  # the oldest entry (D steps ago)
+    o0 = lay[L_OBS]
+    for j in range(no):
+        row[o0 + j] = row[r0 + j]
+    row[lay[L_STEPS]] = steps + 1
 
 
-# Layout of the packed per-pod float buffer ``fb`` (one row per pod). Packing the
-# per-pod arrays into one buffer keeps the compiled call to ~16 arguments: numba's
-# dispatch costs ~85 ns per array argument, which matters at ~10 µs per env step.
-L_STATE, L_A, L_B, L_SIG, L_RAW, L_REWARD, L_TERMS, L_X0, L_DX, L_NSTATE, L_NSIG, L_NOBS = range(12)
+# Layout of the packed per-pod buffer ``fb`` (one float64 row per pod). Everything a
+# task step reads or writes per pod lives in its row, so the compiled call takes three
+# arrays: numba unboxes each array argument at ~0.1-0.2 µs, which at ~10 µs per
+# single-env step was a fifth of it with the 16 arguments of the first version.
+BLOCKS = ("state", "a", "b", "sig", "raw", "reward", "terms", "x0", "dx", "act", "params", "feats", "task", "sos",
+          "wk", "steps", "status", "noise_k", "elapsed", "time", "hist", "noise", "obs")
+(L_STATE, L_A, L_B, L_SIG, L_RAW, L_REWARD, L_TERMS, L_X0, L_DX, L_ACT, L_PARAMS, L_FEATS, L_TASK, L_SOS, L_WK,
+ L_STEPS, L_STATUS, L_NOISE_K, L_ELAPSED, L_TIME, L_HIST, L_NOISE, L_OBS) = range(len(BLOCKS))
+# sizes, after the offsets and the total width
+(L_WIDTH, L_NSTATE, L_NSIG, L_NOBS, L_NACT, L_NSEC, L_D1, L_CHUNK, L_NC, L_NFEAT) = range(len(BLOCKS), len(BLOCKS) + 10)
 
 
-def make_layout(n_state: int, n_sig: int, n_obs: int) -> np.ndarray:
-    """Column offsets of the packed buffer: [state | a | b | signals | raw obs | reward | terms(4) | x0 | dx]."""
-    o_state = 0
-    o_a = o_state + n_state
-    o_b = o_a + 1
-    o_sig = o_b + 1
-    o_raw = o_sig + n_sig
-    o_rew = o_raw + n_obs
-    o_terms = o_rew + 1
-    o_x0 = o_terms + 4
-    o_dx = o_x0 + 1
-    return np.array([o_state, o_a, o_b, o_sig, o_raw, o_rew, o_terms, o_x0, o_dx, n_state, n_sig, n_obs, o_dx + 1],
-                    dtype=np.int64)
+def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int, delay_steps: int, chunk: int,
+                n_features: int) -> np.ndarray:
+    """Column offsets of the blocks of ``BLOCKS`` in a row of the packed buffer, then its width and the sizes."""
+    sizes = {"state": n_state, "sig": n_sig, "raw": n_obs, "terms": 4, "act": 2 * n_corners, "params": N_PARAMS_,
+             "feats": 4 * n_features, "task": N_TASK, "sos": 6 * n_sec, "wk": 2 * n_sec * n_corners,
+             "hist": (delay_steps + 1) * n_obs, "noise": chunk * n_obs, "obs": n_obs}
+    offsets, o = [], 0
+    for name in BLOCKS:
+        offsets.append(o)
+        o += sizes.get(name, 1)
+    return np.array(offsets + [o, n_state, n_sig, n_obs, 2 * n_corners, n_sec, delay_steps + 1, chunk, n_corners,
+                               n_features], dtype=np.int64)
+
+
+@numba.njit(cache=True, inline="always")
+def _blocks(row, lay):
+    nc = lay[L_NC]
+    nsec = lay[L_NSEC]
+    act = row[lay[L_ACT]:lay[L_ACT] + lay[L_NACT]]
+    p = row[lay[L_PARAMS]:lay[L_PARAMS] + N_PARAMS_]
+    feats = row[lay[L_FEATS]:lay[L_FEATS] + 4 * lay[L_NFEAT]].reshape((lay[L_NFEAT], 4))
+    task = row[lay[L_TASK]:lay[L_TASK] + N_TASK]
+    sos = row[lay[L_SOS]:lay[L_SOS] + 6 * nsec].reshape((nsec, 6))
+    wk = row[lay[L_WK]:lay[L_WK] + 2 * nsec * nc].reshape((nc, nsec, 2))
+    return act, p, feats, task, sos, wk
+
+
+@numba.njit(cache=True, inline="always")
+def _finish(row, lay, dt, st):
+    row[lay[L_STATUS]] = st
+    if dt > 0.0:
+        row[lay[L_ELAPSED]] += 1.0
+        row[lay[L_TIME]] = row[lay[L_ELAPSED]] * dt
 
 
 def _make_task_steps(parallel):
     rng_ = numba.prange if parallel else range
 
-    def pod_task_step(fb, lay, actions, params, grids, feats, work, task, sos, wk, noise, hist, ib, obs, dt, nsub):
+    def pod_task_step(fb, lay, grids, dt, nsub):
         """Physics + reward + termination + observation for B pods; per-pod column ``a`` = V_ref, ``b`` = dV_ref/dt."""
         S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
         ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
         for b in rng_(fb.shape[0]):
             row = fb[b]
-            if not _finite_row(actions[b]):
-                ib[b, 1] = -1
+            act, p, feats, task, sos, wk = _blocks(row, lay)
+            if not _finite_row(act):
+                row[lay[L_STATUS]] = -1.0
                 continue
             y = row[S0:S0 + ns]
             sig = row[G0:G0 + ng]
             vref = row[lay[L_A]]
             dvref = row[lay[L_B]]
-            _pod_advance(y, vref, dvref, actions[b], params[b], grids[b], row[lay[L_X0]], row[lay[L_DX]], feats[b],
-                         dt, nsub, sig, work[b])
+            _pod_advance(y, vref, dvref, act, p, grids[b], row[lay[L_X0]], row[lay[L_DX]], feats, dt, nsub, sig)
             if not _finite_row(y):
-                ib[b, 1] = 3
                 row[lay[L_REWARD]] = 0.0
+                _finish(row, lay, dt, 3.0)
                 continue
-            r, st = _reward_and_status(sig, params[b], task, 2, sos, wk[b], row[T0:T0 + 4])
+            r, st = _reward_and_status(sig, p, task, 2, sos, wk, row[T0:T0 + 4])
             row[lay[L_REWARD]] = r
-            ib[b, 1] = st
+            _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
-            _observe_pod(y, sig, params[b], vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
-            _emit(b, raw, noise, hist, ib, obs)
+            _observe_pod(y, sig, p, vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
+            _emit(row, lay, raw)
 
-    def quarter_task_step(fb, lay, actions, params, grids, feats, work, task, sos, wk, noise, hist, ib, obs, dt, nsub):
+    def quarter_task_step(fb, lay, grids, dt, nsub):
         """As pod_task_step for quarter suspensions; column ``a`` = position [m], ``b`` = speed [m/s]."""
         S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
         ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
         for b in rng_(fb.shape[0]):
             row = fb[b]
-            if not _finite_row(actions[b]):
-                ib[b, 1] = -1
+            act, p, feats, task, sos, wk = _blocks(row, lay)
+            if not _finite_row(act):
+                row[lay[L_STATUS]] = -1.0
                 continue
             y = row[S0:S0 + ns]
             sig = row[G0:G0 + ng]
             speed = row[lay[L_B]]
-            row[lay[L_A]] = _quarter_advance(y, row[lay[L_A]], speed, actions[b, 0], actions[b, 1], params[b],
-                                             grids[b], row[lay[L_X0]], row[lay[L_DX]], feats[b], dt, nsub, sig,
-                                             work[b])
+            row[lay[L_A]] = _quarter_advance(y, row[lay[L_A]], speed, act[0], act[1], p, grids[b], row[lay[L_X0]],
+                                             row[lay[L_DX]], feats, dt, nsub, sig)
             if not _finite_row(y):
-                ib[b, 1] = 3
                 row[lay[L_REWARD]] = 0.0
+                _finish(row, lay, dt, 3.0)
                 continue
-            r, st = _reward_and_status(sig, params[b], task, 1, sos, wk[b], row[T0:T0 + 4])
+            r, st = _reward_and_status(sig, p, task, 1, sos, wk, row[T0:T0 + 4])
             row[lay[L_REWARD]] = r
-            ib[b, 1] = st
+            _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
-            _observe_quarter(y, sig, params[b], speed, task[T_STATE_OBS] != 0.0, raw)
-            _emit(b, raw, noise, hist, ib, obs)
+            _observe_quarter(y, sig, p, speed, task[T_STATE_OBS] != 0.0, raw)
+            _emit(row, lay, raw)
 
     return pod_task_step, quarter_task_step
 

@@ -241,45 +241,43 @@ class SuspensionCore:
         self.task_vec = t
 
         B = batch
-        self.layout = lay = tasks.make_layout(self.n_state, ph.n_signals(n_corners), self.n_obs)
-        self.fb = np.zeros((B, int(lay[-1])))  # packed per-pod floats, see tasks.make_layout
-
+        self.layout = lay = tasks.make_layout(n_corners, self.n_state, ph.n_signals(n_corners), self.n_obs,
+                                              self.sos.shape[0], sensor_delay_steps, _NOISE_CHUNK, trk.MAX_FEATURES)
+        self.fb = np.zeros((B, int(lay[tasks.L_WIDTH])))  # packed per-pod floats, see tasks.make_layout
         self._bind_views()
-        self.params = np.tile(self.nominal_params, (B, 1))
+        self.params[:] = self.nominal_params
+        self.task_rows[:] = t
+        self.sos_rows[:] = self.sos.ravel()
         self.vref[:] = self.speed0
-        self.time_s = np.zeros(B)
-        self.elapsed = np.zeros(B, dtype=np.int64)
-        self.work = ph.make_work(B)
-        self.wk = np.zeros((B, n_corners, self.sos.shape[0], 2))
-        self.hist = np.zeros((B, sensor_delay_steps + 1, self.n_obs))
-        self.ib = np.zeros((B, 3), dtype=np.int64)  # [steps since reset (delay ring), status, noise row]
-        self._bind_views()
-        self.obs = np.zeros((B, self.n_obs), dtype=np.float32)
-        self.noise = np.zeros((B, _NOISE_CHUNK, self.n_obs))
-        self._zero_noise = np.zeros((B, 1, self.n_obs))
         self._arange = np.arange(B)
-        self.actions = np.zeros((B, self.n_act))
         n_grid = int(math.ceil(self.track_length_m / 0.25)) + 4
         # float32 track samples: 1024 pods x 5 s at 150 m/s is 14 MB instead of 28 (memory target);
         # roughness of ~1e-3 m stored to 1e-10 m is far below anything the physics resolves
         self.grids = np.zeros((B, n_grid), dtype=np.float32)
         self.dxs[:] = 1.0
-        self.feats = np.zeros((B, trk.MAX_FEATURES, 4))
         self.tracks: list = [None] * B  # kept for a single env only (memory)
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         if n_corners == 2:
             self._step_fn = tasks.pod_task_step_parallel if parallel else tasks.pod_task_step_serial
         else:
             self._step_fn = tasks.quarter_task_step_parallel if parallel else tasks.quarter_task_step_serial
+        self._bind_views()
 
     def _bind_views(self):
-        """Named views into the packed buffers (rebuilt after unpickling, where views become copies)."""
+        """Named views into the packed buffer (rebuilt after unpickling, where views become copies)."""
         lay = self.layout
         B = self.batch
+        fb = self.fb
 
-        def cols(k, n=None):
+        def cols(k, n=None, shape=None):
             o = int(lay[k])
-            return self.fb[:, o] if n is None else self.fb[:, o : o + n]
+            if n is None:
+                return fb[:, o]
+            v = fb[:, o : o + n]
+            if shape is not None:
+                v = v.reshape((B,) + shape)
+                assert np.shares_memory(v, fb)
+            return v
 
         self.states = cols(tasks.L_STATE, self.n_state)
         if self.n_corners == 2:
@@ -290,16 +288,32 @@ class SuspensionCore:
             self.pos, self.vref = cols(tasks.L_A), cols(tasks.L_B)
             if not hasattr(self, "dvref"):
                 self.dvref = np.zeros(B)
+        no, D1, chunk = int(lay[tasks.L_NOBS]), int(lay[tasks.L_D1]), int(lay[tasks.L_CHUNK])
         self.sig = cols(tasks.L_SIG, ph.n_signals(self.n_corners))
-        self.raw = cols(tasks.L_RAW, self.n_obs)
+        self.raw = cols(tasks.L_RAW, no)
         self.reward = cols(tasks.L_REWARD)
         self.terms = cols(tasks.L_TERMS, 4)
         self.x0s = cols(tasks.L_X0)
         self.dxs = cols(tasks.L_DX)
-        if hasattr(self, "ib"):
-            self.steps = self.ib[:, 0]
-            self.status = self.ib[:, 1]
-            self.noise_k = self.ib[:, 2]
+        self.actions = cols(tasks.L_ACT, self.n_act)
+        self.params = cols(tasks.L_PARAMS, ph.N_PARAMS)
+        self.feats = cols(tasks.L_FEATS, 4 * trk.MAX_FEATURES, (trk.MAX_FEATURES, 4))
+        self.task_rows = cols(tasks.L_TASK, tasks.N_TASK)
+        n_sec = int(lay[tasks.L_NSEC])
+        self.sos_rows = cols(tasks.L_SOS, 6 * n_sec)
+        self.wk = cols(tasks.L_WK, 2 * n_sec * self.n_corners)
+        # counters are stored as floats in the row (exact below 2**53)
+        self.steps = cols(tasks.L_STEPS)  # steps since reset (delay ring)
+        self.status = cols(tasks.L_STATUS)  # termination code (tasks.TERMINATION_REASONS)
+        self.noise_k = cols(tasks.L_NOISE_K)  # next row of the pre-drawn noise
+        self.elapsed = cols(tasks.L_ELAPSED)
+        self.time_s = cols(tasks.L_TIME)
+        self.hist = cols(tasks.L_HIST, D1 * no, (D1, no))
+        self.noise = cols(tasks.L_NOISE, chunk * no, (chunk, no))
+        self.obs = cols(tasks.L_OBS, no)  # float64 here; the envs hand out float32 copies
+        if hasattr(self, "_step_fn"):
+            # the compiled call's arguments, prebuilt: attribute lookups cost as much as the physics
+            self._args = (fb, lay, self.grids, self.control_dt_s, self.substeps)
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -394,8 +408,7 @@ class SuspensionCore:
         self.steps[i] = 0
         # observation of the initial state: a zero-length step with a zero action computes the signals
         self.actions[i] = 0.0
-        idx = slice(i, i + 1)
-        self._call(idx, 0.0, self._zero_noise[idx])
+        self._step_fn(self.fb[i : i + 1], self.layout, self.grids[i : i + 1], 0.0, self.substeps)
         self._refill_noise(i)
         self.obs[i] = self.raw[i] + self.noise[i, 0]
         self.noise_k[i] = 1
@@ -406,29 +419,18 @@ class SuspensionCore:
         self.terms[i] = 0.0
         self.status[i] = 0
 
-    def _call(self, idx, dt, noise):
-        if idx == slice(None):
-            self._step_fn(self.fb, self.layout, self.actions, self.params, self.grids, self.feats, self.work,
-                          self.task_vec, self.sos, self.wk, noise, self.hist, self.ib, self.obs, dt, self.substeps)
-        else:
-            self._step_fn(self.fb[idx], self.layout, self.actions[idx], self.params[idx], self.grids[idx],
-                          self.feats[idx], self.work[idx], self.task_vec, self.sos, self.wk[idx], noise,
-                          self.hist[idx], self.ib[idx], self.obs[idx], dt, self.substeps)
-
     def step(self, active: np.ndarray | None = None) -> bool:
         """Advance every pod (or those in the boolean mask ``active``) by one control step.
 
         Uses ``self.actions``; returns False if an active pod's action was not finite
         (that pod is then left as it was). Inactive pods must carry NaN actions.
         """
-        self._call(slice(None), self.control_dt_s, self.noise)
+        self._step_fn(*self._args)
         if self.batch == 1 and active is None and self._profile is None:  # single-env fast path
             if self.status[0] < 0:
                 return False
             if self.noise_k[0] >= _NOISE_CHUNK:
                 self._refill_noise(0)
-            self.elapsed[0] += 1
-            self.time_s[0] = self.elapsed[0] * self.control_dt_s
             return True
         if self.noise_k.max() >= _NOISE_CHUNK:
             for i in np.flatnonzero(self.noise_k >= _NOISE_CHUNK):
@@ -436,12 +438,8 @@ class SuspensionCore:
         if active is None:
             if self.status.min() < 0:
                 return False
-            self.elapsed += 1
-        else:
-            if (self.status[active] < 0).any():
-                return False
-            self.elapsed += active
-        self.time_s = self.elapsed * self.control_dt_s
+        elif (self.status[active] < 0).any():
+            return False
         if self._profile is not None:
             for i in range(self.batch):
                 self.vref[i], self.dvref[i] = self._profile(float(self.time_s[i]))

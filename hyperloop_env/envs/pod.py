@@ -63,12 +63,15 @@ _GATHER = {
 }
 
 
+_INFO_NAMES = tuple(name for name, _ in _INFO_KEYS)
+
+
 def build_info(sig: np.ndarray, n_corners: int, time_s, terms: np.ndarray, status) -> dict:
     """``info`` of one pod from its signal row (copied, so later steps cannot change it)."""
     s = sig[_GATHER[n_corners]]
-    n = n_corners
-    info = {name: s[i * n : (i + 1) * n] for i, (name, _) in enumerate(_INFO_KEYS)}
-    pitch, speed, pos = s[-3:].tolist()
+    n = len(_INFO_KEYS) * n_corners
+    info = dict(zip(_INFO_NAMES, s[:n].reshape(len(_INFO_KEYS), n_corners)))  # rows are views of the copy
+    pitch, speed, pos = s[n:].tolist()
     t0, t1, t2, t3 = terms.tolist()
     info["pitch_rad"] = pitch
     info["speed_m_s"] = speed
@@ -110,7 +113,7 @@ class _SuspensionEnv(gym.Env):
         self.core.reset_one(0, scenario=scenario, track=track)
         self._needs_reset = False
         info = build_info(self.core.sig[0], self.n_corners, 0.0, self.core.terms[0], 0)
-        return self.core.obs[0].copy(), info
+        return self.core.obs[0].astype(np.float32), info
 
     def step(self, action):
         a = np.asarray(action)
@@ -118,16 +121,16 @@ class _SuspensionEnv(gym.Env):
             raise ValueError(f"action must have shape {self._act.shape}, got {a.shape}")
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action must be numeric, got dtype {a.dtype}")
-        if not tasks._finite_row(a):  # compiled check: a third of np.isfinite(a).all()'s cost
-            raise ValueError(f"action contains NaN or inf: {a!r}")
-        self._act[:] = a
         core = self.core
-        core.step()
+        self._act[:] = a
+        if not core.step():  # the kernel checks the action and leaves the pod alone if it is not finite
+            core.status[0] = 0.0
+            raise ValueError(f"action contains NaN or inf: {a!r}")
         status = int(core.status[0])
         if self.render_mode == "human":  # pragma: no cover - no human mode yet
             self.render()
         return (
-            core.obs[0].copy(),
+            core.obs[0].astype(np.float32),
             float(core.reward[0]),
             status > 0,
             False,

@@ -106,7 +106,7 @@ class _SuspensionVectorEnv(VectorEnv):
             self.core.reset_one(i, scenario=scenario, track=track)
         self._autoreset[:] = False
         self._needs_reset = False
-        return self.core.obs.copy(), build_vector_info(self.core)
+        return self.core.obs.astype(np.float32), build_vector_info(self.core)
 
     def step(self, actions):
         if self._needs_reset:
@@ -125,7 +125,7 @@ class _SuspensionVectorEnv(VectorEnv):
             core.step(active=~resetting)
         else:
             core.step()
-        obs = core.obs.copy()
+        obs = core.obs.astype(np.float32)
         rewards = core.reward.copy()
         terminated = core.status > 0
         truncated = (core.elapsed >= self.max_episode_steps) & ~terminated
