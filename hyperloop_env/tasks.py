@@ -41,8 +41,8 @@ from .physics import (
 )
 
 # task parameter layout
-T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS = range(8)
-N_TASK = 8
+T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS, T_NOISY = range(9)
+N_TASK = 9
 
 TERMINATION_REASONS = {0: None, 1: "contact", 2: "travel_limit", 3: "non_finite", -1: "invalid_action"}
 REWARD_TERMS = ("comfort", "effort", "travel", "gap")
@@ -188,25 +188,64 @@ def _observe_pod(y, sig, p, vref, state_obs, out):
     out[k] = y[1] - vref
 
 
-@numba.njit(cache=True)
-def _emit(row, lay, raw):
-    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one.
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S32 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(32)
+_LO32 = np.uint64(0xFFFFFFFF)
+_NOISE_STRIDE = np.uint64(64)  # counter stride: up to 128 channels per step stay distinct
 
-    The row's noise block holds ``chunk`` pre-drawn noise rows; the pod uses row
-    ``noise_k`` and moves on (the env refills a pod's chunk, from that pod's generator,
-    when it is used up; past the end, with noise off, the zero row 0 is reused).
+
+@numba.njit(cache=True, inline="always")
+def _mix64(z):
+    """SplitMix64's finaliser (Steele, Lea and Flood 2014): a counter-based uniform 64-bit hash."""
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@numba.njit(cache=True)
+def _sensor_noise(row, lay, out):
+    """Standard normal noise for one step of one pod, into ``out`` (n_obs), times the channel std.
+
+    Counter-based, in the kernel: hash(key, step counter, pair) -> two 32-bit uniforms ->
+    Box-Muller. The key comes from the pod's ``np_random`` at each reset, so a seed fixes
+    the noise, and pod i of a vector env sees exactly the noise of the single env seeded
+    s+i. Drawing per pod from numpy instead costs a Generator call per pod (~5 µs x 1024
+    pods, or a 7 MB buffer of pre-drawn rows), which was a third of a vector step.
     """
-    no, D1, chunk = lay[L_NOBS], lay[L_D1], lay[L_CHUNK]
+    no = lay[L_NOBS]
+    k0 = lay[L_KEY]
+    key = (np.uint64(np.int64(row[k0])) << _S32) | np.uint64(np.int64(row[k0 + 1]))
+    base = key + np.uint64(np.int64(row[lay[L_NCOUNT]])) * _NOISE_STRIDE * _GOLDEN
+    sd = lay[L_NSTD]
+    for q in range((no + 1) // 2):
+        z = _mix64(base + np.uint64(q + 1) * _GOLDEN)
+        u1 = (np.float64(z >> _S32) + 0.5) * 2.3283064365386963e-10  # (0, 1)
+        u2 = np.float64(z & _LO32) * 2.3283064365386963e-10
+        r = math.sqrt(-2.0 * math.log(u1))
+        j = 2 * q
+        out[j] = row[sd + j] * r * math.cos(2.0 * math.pi * u2)
+        if j + 1 < no:
+            out[j + 1] = row[sd + j + 1] * r * math.sin(2.0 * math.pi * u2)
+    row[lay[L_NCOUNT]] += 1.0
+
+
+@numba.njit(cache=True)
+def _emit(row, lay, raw, noisy):
+    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one."""
+    no, D1 = lay[L_NOBS], lay[L_D1]
     steps = int(row[lay[L_STEPS]])
     slot = steps % D1
-    k = int(row[lay[L_NOISE_K]])
-    if k >= chunk:
-        k = 0
     h0 = lay[L_HIST] + slot * no
-    n0 = lay[L_NOISE] + k * no
-    for j in range(no):
-        row[h0 + j] = raw[j] + row[n0 + j]
-    row[lay[L_NOISE_K]] = k + 1
+    hist = row[h0:h0 + no]
+    if noisy:
+        _sensor_noise(row, lay, hist)
+        for j in range(no):
+            hist[j] += raw[j]
+    else:
+        for j in range(no):
+            hist[j] = raw[j]
     r0 = lay[L_HIST] + ((steps + 1) % D1) * no  # the oldest entry (D steps ago)
     o0 = lay[L_OBS]
     for j in range(no):
@@ -219,25 +258,25 @@ def _emit(row, lay, raw):
 # arrays: numba unboxes each array argument at ~0.1-0.2 µs, which at ~10 µs per
 # single-env step was a fifth of it with the 16 arguments of the first version.
 BLOCKS = ("state", "a", "b", "sig", "raw", "reward", "terms", "x0", "dx", "act", "params", "feats", "task", "sos",
-          "wk", "steps", "status", "noise_k", "elapsed", "time", "hist", "noise", "obs")
+          "wk", "steps", "status", "elapsed", "time", "nstd", "key", "ncount", "hist", "obs")
 (L_STATE, L_A, L_B, L_SIG, L_RAW, L_REWARD, L_TERMS, L_X0, L_DX, L_ACT, L_PARAMS, L_FEATS, L_TASK, L_SOS, L_WK,
- L_STEPS, L_STATUS, L_NOISE_K, L_ELAPSED, L_TIME, L_HIST, L_NOISE, L_OBS) = range(len(BLOCKS))
+ L_STEPS, L_STATUS, L_ELAPSED, L_TIME, L_NSTD, L_KEY, L_NCOUNT, L_HIST, L_OBS) = range(len(BLOCKS))
 # sizes, after the offsets and the total width
-(L_WIDTH, L_NSTATE, L_NSIG, L_NOBS, L_NACT, L_NSEC, L_D1, L_CHUNK, L_NC, L_NFEAT) = range(len(BLOCKS), len(BLOCKS) + 10)
+(L_WIDTH, L_NSTATE, L_NSIG, L_NOBS, L_NACT, L_NSEC, L_D1, L_NC, L_NFEAT) = range(len(BLOCKS), len(BLOCKS) + 9)
 
 
-def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int, delay_steps: int, chunk: int,
+def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int, delay_steps: int,
                 n_features: int) -> np.ndarray:
     """Column offsets of the blocks of ``BLOCKS`` in a row of the packed buffer, then its width and the sizes."""
     sizes = {"state": n_state, "sig": n_sig, "raw": n_obs, "terms": 4, "act": 2 * n_corners, "params": N_PARAMS_,
              "feats": 4 * n_features, "task": N_TASK, "sos": 6 * n_sec, "wk": 2 * n_sec * n_corners,
-             "hist": (delay_steps + 1) * n_obs, "noise": chunk * n_obs, "obs": n_obs}
+             "nstd": n_obs, "key": 2, "hist": (delay_steps + 1) * n_obs, "obs": n_obs}
     offsets, o = [], 0
     for name in BLOCKS:
         offsets.append(o)
         o += sizes.get(name, 1)
-    return np.array(offsets + [o, n_state, n_sig, n_obs, 2 * n_corners, n_sec, delay_steps + 1, chunk, n_corners,
-                               n_features], dtype=np.int64)
+    return np.array(offsets + [o, n_state, n_sig, n_obs, 2 * n_corners, n_sec, delay_steps + 1, n_corners, n_features],
+                    dtype=np.int64)
 
 
 @numba.njit(cache=True, inline="always")
@@ -288,7 +327,7 @@ def _make_task_steps(parallel):
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
             _observe_pod(y, sig, p, vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
-            _emit(row, lay, raw)
+            _emit(row, lay, raw, task[T_NOISY] != 0.0)
 
     def quarter_task_step(fb, lay, grids, dt, nsub):
         """As pod_task_step for quarter suspensions; column ``a`` = position [m], ``b`` = speed [m/s]."""
@@ -314,7 +353,7 @@ def _make_task_steps(parallel):
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
             _observe_quarter(y, sig, p, speed, task[T_STATE_OBS] != 0.0, raw)
-            _emit(row, lay, raw)
+            _emit(row, lay, raw, task[T_NOISY] != 0.0)
 
     return pod_task_step, quarter_task_step
 

@@ -805,3 +805,43 @@ def test_integration_step_that_cannot_resolve_the_damper_is_refused():
         gym.make(hyperloop_env.QUARTER_ID, actuators=stiff)
     gym.make(hyperloop_env.QUARTER_ID, actuators=stiff, substeps=8)  # fine with a shorter step
     gym.make(hyperloop_env.POD_ID, actuators="ideal", substeps=2)  # ideal: only b_s (1046 1/s)
+
+
+# ---------------------------------------------------------------------------------------------
+# Sensor noise (drawn in the kernel from a counter-based generator keyed by the pod's np_random)
+
+
+def _noise_samples(env_id, n_steps, seed=0, **kw):
+    noisy = gym.make(env_id, **kw)
+    clean = gym.make(env_id, sensor_noise=0.0, **{k: v for k, v in kw.items() if k != "sensor_noise"})
+    a = np.zeros(N_ACT[env_id], np.float32)
+    rows = [noisy.reset(seed=seed)[0] - clean.reset(seed=seed)[0]]
+    for _ in range(n_steps):
+        rows.append(noisy.step(a)[0].astype(float) - clean.step(a)[0].astype(float))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sensor_noise_is_white_gaussian_with_the_documented_std(env_id):
+    n_c = 2 if env_id == POD else 1
+    std = np.array(tasks.SENSOR_NOISE_CORNER * n_c + (tasks.SENSOR_NOISE_POD_EXTRA if n_c == 2 else ()))
+    e = _noise_samples(env_id, 3000, sensor_noise=1.0) / std
+    # float32 observations: compare where the rounding of the clean value is far below the noise
+    ok = np.abs(std) > 1e-4
+    e = e[:, ok]
+    assert np.all(np.abs(e.mean(axis=0)) < 0.1)
+    np.testing.assert_allclose(e.std(axis=0), 1.0, rtol=0.06)
+    assert np.all(np.abs(np.mean(e[1:] * e[:-1], axis=0)) < 0.08)  # white in time
+    c = np.corrcoef(e.T)
+    assert np.all(np.abs(c[np.triu_indices_from(c, 1)]) < 0.08)  # independent channels
+    kurt = np.mean(e**4, axis=0) / np.mean(e**2, axis=0) ** 2
+    np.testing.assert_allclose(kurt, 3.0, atol=0.4)  # Gaussian, not uniform (1.8)
+
+
+def test_sensor_noise_scale_and_seed():
+    a = _noise_samples(POD, 200, seed=4, sensor_noise=2.0)
+    b = _noise_samples(POD, 200, seed=4, sensor_noise=1.0)
+    np.testing.assert_allclose(a[:, :5], 2.0 * b[:, :5], rtol=1e-3, atol=4e-6)  # same draws, scaled (float32 obs)
+    c = _noise_samples(POD, 200, seed=5, sensor_noise=1.0)
+    assert not np.allclose(b, c)
+    assert np.all(np.abs(b[0, :5]) > 0)  # the first reading after reset is noisy too

@@ -1,7 +1,7 @@
 """Batched simulation core shared by the single envs and the native vector envs.
 
 A :class:`SuspensionCore` holds B pods (B = 1 for a single env): their states,
-parameter rows, tracks, per-pod random generators, sensor-noise buffers and the
+parameter rows, tracks, per-pod random generators and sensor-noise keys, and the
 arrays the compiled task step writes into. The single env and the vector env both
 drive it, so they run the same code and give the same trajectories for the same
 seeds (the vector env's pod i is seeded with ``seed + i``, as SyncVectorEnv does).
@@ -23,7 +23,6 @@ from ..params import ActuatorParams, QuarterParams, VehicleParams
 
 SCENARIOS = ("roughness", "bump_5mm", "step_1mm", "white_noise_1mm", "combined_sines")
 
-_NOISE_CHUNK = 64  # sensor noise is drawn in chunks of this many steps per pod
 
 
 @dataclasses.dataclass(frozen=True)
@@ -231,6 +230,7 @@ class SuspensionCore:
         t[tasks.T_TRAVEL_LIMIT] = self.task.travel_limit_m
         t[tasks.T_MIN_GAP] = self.task.min_gap_m
         t[tasks.T_STATE_OBS] = 1.0 if state_obs else 0.0
+        t[tasks.T_NOISY] = 1.0 if self._noisy else 0.0
         if self.task.weighting == "wk":
             from ..criteria import weighting_sos
 
@@ -242,12 +242,13 @@ class SuspensionCore:
 
         B = batch
         self.layout = lay = tasks.make_layout(n_corners, self.n_state, ph.n_signals(n_corners), self.n_obs,
-                                              self.sos.shape[0], sensor_delay_steps, _NOISE_CHUNK, trk.MAX_FEATURES)
+                                              self.sos.shape[0], sensor_delay_steps, trk.MAX_FEATURES)
         self.fb = np.zeros((B, int(lay[tasks.L_WIDTH])))  # packed per-pod floats, see tasks.make_layout
         self._bind_views()
         self.params[:] = self.nominal_params
         self.task_rows[:] = t
         self.sos_rows[:] = self.sos.ravel()
+        self.noise_std_rows[:] = self.noise_std
         self.vref[:] = self.speed0
         self._arange = np.arange(B)
         n_grid = int(math.ceil(self.track_length_m / 0.25)) + 4
@@ -288,7 +289,7 @@ class SuspensionCore:
             self.pos, self.vref = cols(tasks.L_A), cols(tasks.L_B)
             if not hasattr(self, "dvref"):
                 self.dvref = np.zeros(B)
-        no, D1, chunk = int(lay[tasks.L_NOBS]), int(lay[tasks.L_D1]), int(lay[tasks.L_CHUNK])
+        no, D1 = int(lay[tasks.L_NOBS]), int(lay[tasks.L_D1])
         self.sig = cols(tasks.L_SIG, ph.n_signals(self.n_corners))
         self.raw = cols(tasks.L_RAW, no)
         self.reward = cols(tasks.L_REWARD)
@@ -305,11 +306,12 @@ class SuspensionCore:
         # counters are stored as floats in the row (exact below 2**53)
         self.steps = cols(tasks.L_STEPS)  # steps since reset (delay ring)
         self.status = cols(tasks.L_STATUS)  # termination code (tasks.TERMINATION_REASONS)
-        self.noise_k = cols(tasks.L_NOISE_K)  # next row of the pre-drawn noise
         self.elapsed = cols(tasks.L_ELAPSED)
         self.time_s = cols(tasks.L_TIME)
         self.hist = cols(tasks.L_HIST, D1 * no, (D1, no))
-        self.noise = cols(tasks.L_NOISE, chunk * no, (chunk, no))
+        self.noise_std_rows = cols(tasks.L_NSTD, no)
+        self.noise_key = cols(tasks.L_KEY, 2)  # 64-bit key of the pod's noise, as two 32-bit halves
+        self.noise_count = cols(tasks.L_NCOUNT)  # noise draws since reset
         self.obs = cols(tasks.L_OBS, no)  # float64 here; the envs hand out float32 copies
         if hasattr(self, "_step_fn"):
             # the compiled call's arguments, prebuilt: attribute lookups cost as much as the physics
@@ -361,10 +363,12 @@ class SuspensionCore:
     def seed(self, i: int, seed):
         self.rngs[i] = seeding.np_random(seed)[0]
 
-    def _refill_noise(self, i):
+    def _seed_noise(self, i):
+        """A new noise key for pod i from its generator (the kernel draws the noise, see tasks._sensor_noise)."""
         if self._noisy:
-            self.noise[i] = self.rngs[i].standard_normal((_NOISE_CHUNK, self.n_obs)) * self.noise_std
-        self.noise_k[i] = 0
+            hi, lo = self.rngs[i].integers(0, 2**32, size=2)
+            self.noise_key[i] = (float(hi), float(lo))
+        self.noise_count[i] = 0.0
 
     # ------------------------------------------------------------------ API
     def apply_reset_options(self, options: dict | None):
@@ -408,11 +412,11 @@ class SuspensionCore:
         self.steps[i] = 0
         # observation of the initial state: a zero-length step with a zero action computes the signals
         self.actions[i] = 0.0
+        self._seed_noise(i)
+        self.steps[i] = 0
         self._step_fn(self.fb[i : i + 1], self.layout, self.grids[i : i + 1], 0.0, self.substeps)
-        self._refill_noise(i)
-        self.obs[i] = self.raw[i] + self.noise[i, 0]
-        self.noise_k[i] = 1
-        self.hist[i, :, :] = self.obs[i]
+        self.hist[i, :, :] = self.hist[i, 0]  # the first (noisy) reading, in slot 0, fills the delay line
+        self.obs[i] = self.hist[i, 0]
         self.steps[i] = 0
         self.wk[i] = 0.0
         self.reward[i] = 0.0
@@ -427,14 +431,7 @@ class SuspensionCore:
         """
         self._step_fn(*self._args)
         if self.batch == 1 and active is None and self._profile is None:  # single-env fast path
-            if self.status[0] < 0:
-                return False
-            if self.noise_k[0] >= _NOISE_CHUNK:
-                self._refill_noise(0)
-            return True
-        if self.noise_k.max() >= _NOISE_CHUNK:
-            for i in np.flatnonzero(self.noise_k >= _NOISE_CHUNK):
-                self._refill_noise(int(i))
+            return self.status[0] >= 0
         if active is None:
             if self.status.min() < 0:
                 return False
