@@ -510,7 +510,7 @@ def _track_arrays(tracks, batch):
         grids[i, t.grid.size :] = t.grid[-1]
     x0s = np.array([t.x0_m for t in tracks], dtype=float)
     dxs = np.array([t.dx_m for t in tracks], dtype=float)
-    feats = np.stack([t.features for t in tracks])
+    feats = np.stack([t.features.ravel() for t in tracks])  # (B, 4K): the compiled lookup takes flat rows
     return grids, x0s, dxs, feats
 
 
@@ -588,7 +588,7 @@ def quarter_derivative(state, position_m, speed_m_s, actuator_force_N, damper_co
     dy = np.empty(5)
     f = np.empty(5)
     _quarter_rhs(y, float(position_m), float(speed_m_s), float(actuator_force_N), float(damper_command_N),
-                 np.asarray(params, float), track.grid, float(track.x0_m), float(track.dx_m), track.features, dy, f)
+                 np.asarray(params, float), track.grid, float(track.x0_m), float(track.dx_m), track.features.ravel(), dy, f)
     return dy
 
 
@@ -600,7 +600,7 @@ def pod_derivative(state, vref_m_s, dvref_m_s2, actuator_forces_N, damper_comman
     f1 = np.empty(5)
     _pod_rhs(y, float(vref_m_s), float(dvref_m_s2), float(actuator_forces_N[0]), float(actuator_forces_N[1]),
              float(damper_commands_N[0]), float(damper_commands_N[1]), np.asarray(params, float),
-             track.grid, float(track.x0_m), float(track.dx_m), track.features, dy, f0, f1)
+             track.grid, float(track.x0_m), float(track.dx_m), track.features.ravel(), dy, f0, f1)
     return dy
 
 

@@ -109,8 +109,13 @@ def _finite_row(a):
 
 
 @numba.njit(cache=True)
-def _reward_and_status(sig, p, task, n_c, sos, wk, terms):
+def _reward_and_status(sig, p, task, n_c, row, lay, terms):
     """Reward terms (into ``terms``) and the termination code of one pod after a step."""
+    use_wk = task[T_USE_WK] != 0.0
+    if use_wk:  # the Wk filter's sections and per-corner state live in the row
+        nsec = lay[L_NSEC]
+        sos = row[lay[L_SOS]:lay[L_SOS] + 6 * nsec].reshape((nsec, 6))
+        wk = row[lay[L_WK]:lay[L_WK] + 2 * nsec * n_c].reshape((n_c, nsec, 2))
     acc2 = 0.0
     eff = 0.0
     trav = 0.0
@@ -121,7 +126,7 @@ def _reward_and_status(sig, p, task, n_c, sos, wk, terms):
     for c in range(n_c):
         o = c * N_CSIG
         a = sig[o + S_BODY_ACC]
-        if task[T_USE_WK] != 0.0:
+        if use_wk:
             a = _sos_filter(sos, wk[c], a)
         acc2 += a * a
         fa = sig[o + 6] / p[P_FMAX]
@@ -281,15 +286,11 @@ def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int
 
 @numba.njit(cache=True, inline="always")
 def _blocks(row, lay):
-    nc = lay[L_NC]
-    nsec = lay[L_NSEC]
     act = row[lay[L_ACT]:lay[L_ACT] + lay[L_NACT]]
     p = row[lay[L_PARAMS]:lay[L_PARAMS] + N_PARAMS_]
-    feats = row[lay[L_FEATS]:lay[L_FEATS] + 4 * lay[L_NFEAT]].reshape((lay[L_NFEAT], 4))
+    feats = row[lay[L_FEATS]:lay[L_FEATS] + 4 * lay[L_NFEAT]]
     task = row[lay[L_TASK]:lay[L_TASK] + N_TASK]
-    sos = row[lay[L_SOS]:lay[L_SOS] + 6 * nsec].reshape((nsec, 6))
-    wk = row[lay[L_WK]:lay[L_WK] + 2 * nsec * nc].reshape((nc, nsec, 2))
-    return act, p, feats, task, sos, wk
+    return act, p, feats, task
 
 
 @numba.njit(cache=True, inline="always")
@@ -309,7 +310,7 @@ def _make_task_steps(parallel):
         ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
         for b in rng_(fb.shape[0]):
             row = fb[b]
-            act, p, feats, task, sos, wk = _blocks(row, lay)
+            act, p, feats, task = _blocks(row, lay)
             if not _finite_row(act):
                 row[lay[L_STATUS]] = -1.0
                 continue
@@ -322,7 +323,7 @@ def _make_task_steps(parallel):
                 row[lay[L_REWARD]] = 0.0
                 _finish(row, lay, dt, 3.0)
                 continue
-            r, st = _reward_and_status(sig, p, task, 2, sos, wk, row[T0:T0 + 4])
+            r, st = _reward_and_status(sig, p, task, 2, row, lay, row[T0:T0 + 4])
             row[lay[L_REWARD]] = r
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
@@ -335,7 +336,7 @@ def _make_task_steps(parallel):
         ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
         for b in rng_(fb.shape[0]):
             row = fb[b]
-            act, p, feats, task, sos, wk = _blocks(row, lay)
+            act, p, feats, task = _blocks(row, lay)
             if not _finite_row(act):
                 row[lay[L_STATUS]] = -1.0
                 continue
@@ -348,7 +349,7 @@ def _make_task_steps(parallel):
                 row[lay[L_REWARD]] = 0.0
                 _finish(row, lay, dt, 3.0)
                 continue
-            r, st = _reward_and_status(sig, p, task, 1, sos, wk, row[T0:T0 + 4])
+            r, st = _reward_and_status(sig, p, task, 1, row, lay, row[T0:T0 + 4])
             row[lay[L_REWARD]] = r
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]

@@ -66,17 +66,21 @@ def track_elevation_at(x, grid, x0, dx, feats):
         i = int(u)
         w = u - i
         z = grid[i] * (1.0 - w) + grid[i + 1] * w
-    for k in range(feats.shape[0]):
-        kind = feats[k, 0]
+    # feats: the (K, 4) feature rows, flattened (row k at 4k)
+    for k in range(feats.shape[0] // 4):
+        f = 4 * k
+        kind = feats[f]
+        if kind == FEATURE_NONE:  # TrackProfile keeps the active rows first
+            break
         if kind == FEATURE_STEP:
-            if x >= feats[k, 2]:
-                z += feats[k, 1]
+            if x >= feats[f + 2]:
+                z += feats[f + 1]
         elif kind == FEATURE_BUMP:
-            s = x - feats[k, 2]
-            if s > 0.0 and s < feats[k, 3]:
-                z += feats[k, 1] * math.sin(math.pi * s / feats[k, 3])
+            s = x - feats[f + 2]
+            if s > 0.0 and s < feats[f + 3]:
+                z += feats[f + 1] * math.sin(math.pi * s / feats[f + 3])
         elif kind == FEATURE_SINE:
-            z += feats[k, 1] * math.sin(2.0 * math.pi * x / feats[k, 2] + feats[k, 3])
+            z += feats[f + 1] * math.sin(2.0 * math.pi * x / feats[f + 2] + feats[f + 3])
     return z
 
 
@@ -120,10 +124,14 @@ class TrackProfile:
         if feats.shape[0] > MAX_FEATURES:
             raise ValueError(f"TrackProfile: at most {MAX_FEATURES} analytic features, got {feats.shape[0]}")
         for row in feats:
+            if row[0] not in (FEATURE_NONE, FEATURE_STEP, FEATURE_BUMP, FEATURE_SINE):
+                raise ValueError(f"TrackProfile: unknown feature kind {row[0]!r} (0 none, 1 step, 2 bump, 3 sine)")
             if row[0] == FEATURE_BUMP and row[3] <= 0:
                 raise ValueError(f"TrackProfile: bump length must be > 0, got {row[3]}")
             if row[0] == FEATURE_SINE and row[2] <= 0:
                 raise ValueError(f"TrackProfile: sine wavelength must be > 0, got {row[2]}")
+        # active features first: the compiled lookup stops at the first empty row
+        feats = feats[feats[:, 0] != FEATURE_NONE]
         padded = np.zeros((MAX_FEATURES, 4))
         padded[: feats.shape[0]] = feats
         object.__setattr__(self, "grid", grid)
@@ -134,7 +142,7 @@ class TrackProfile:
         xs = np.asarray(x_m, dtype=np.float64)
         flat_x = np.ascontiguousarray(xs.reshape(-1))
         out = np.empty_like(flat_x)
-        _elevation_many(flat_x, self.grid, float(self.x0_m), float(self.dx_m), self.features, out)
+        _elevation_many(flat_x, self.grid, float(self.x0_m), float(self.dx_m), self.features.ravel(), out)
         return out.reshape(xs.shape)
 
     def __add__(self, other: "TrackProfile") -> "TrackProfile":
