@@ -22,6 +22,7 @@ carries units of m²/s per rad/s·s; kept only for comparison with the paper's t
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -239,12 +240,37 @@ def _spectral_synthesis(rng, n, dx_m, psd_of_omega):
     psd = np.zeros_like(omega)
     psd[1:] = psd_of_omega(omega[1:])
     psd[~np.isfinite(psd)] = 0.0
-    # x_n = Σ a_k cos(Ω_k x + φ_k), E[a_k²] = 2 Φ_k ΔΩ  (complex Gaussian coefficients)
-    coef = (rng.standard_normal(omega.size) + 1j * rng.standard_normal(omega.size)) * np.sqrt(psd * d_omega)
+    return _synthesise(rng, n, np.sqrt(psd * d_omega))
+
+
+def _synthesise(rng, n, amp):
+    """``x_n = Σ a_k cos(Ω_k x + φ_k)``, ``E[a_k²] = 2 Φ_k ΔΩ``; ``amp = sqrt(Φ_k ΔΩ)`` (complex Gaussian coefficients)."""
+    coef = (rng.standard_normal(amp.size) + 1j * rng.standard_normal(amp.size)) * amp
     coef *= n / 2.0
     coef[0] = 0.0
     coef[-1] = coef[-1].real
     return np.fft.irfft(coef, n=n)
+
+
+@functools.lru_cache(maxsize=32)
+def _roughness_plan(length_m, roughness_A_m, speed_m_s, form, dx_m, min_wavelength_m, max_wavelength_m, taper_m, x0_m):
+    """The deterministic part of :func:`roughness` (spectrum amplitudes, taper), computed once per setting:
+    an env draws a new profile at every reset, and this part was half of a reset's cost."""
+    n, x = _grid(length_m, dx_m, x0_m)
+    lo, hi = 2 * np.pi / max_wavelength_m, 2 * np.pi / min_wavelength_m
+    d_omega = 2.0 * np.pi / (n * dx_m)
+    omega = np.arange(n // 2 + 1) * d_omega
+    psd = np.zeros_like(omega)
+    om = omega[1:]
+    psd[1:] = np.where((om >= lo) & (om <= hi), roughness_psd(om, roughness_A_m, speed_m_s, form), 0.0)
+    psd[~np.isfinite(psd)] = 0.0
+    taper = _taper(x, max(x0_m, 0.0) if taper_m > 0 else x0_m, taper_m) * np.ones(n)
+    if taper_m > 0:
+        taper[x < 0.0] = 0.0
+    amp, taper = np.sqrt(psd * d_omega), taper
+    amp.flags.writeable = False
+    taper.flags.writeable = False
+    return n, amp, taper
 
 
 def roughness(
@@ -271,15 +297,9 @@ def roughness(
         raise ValueError(f"roughness: min_wavelength_m ({min_wavelength_m}) must be >= 2*dx_m ({2 * dx_m})")
     if roughness_A_m < 0:
         raise ValueError(f"roughness: roughness_A_m must be >= 0, got {roughness_A_m}")
-    n, x = _grid(length_m, dx_m, x0_m)
-    lo, hi = 2 * np.pi / max_wavelength_m, 2 * np.pi / min_wavelength_m
-
-    def psd(om):
-        return np.where((om >= lo) & (om <= hi), roughness_psd(om, roughness_A_m, speed_m_s, form), 0.0)
-
-    z = _spectral_synthesis(rng, n, dx_m, psd) * _taper(x, max(x0_m, 0.0) if taper_m > 0 else x0_m, taper_m)
-    if taper_m > 0:
-        z[x < 0.0] = 0.0
+    n, amp, taper = _roughness_plan(float(length_m), float(roughness_A_m), float(speed_m_s), form, float(dx_m),
+                                    float(min_wavelength_m), float(max_wavelength_m), float(taper_m), float(x0_m))
+    z = _synthesise(rng, n, amp) * taper
     return TrackProfile(z, x0_m, dx_m, np.zeros((0, 4)), name="roughness")
 
 
