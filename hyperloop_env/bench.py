@@ -72,7 +72,7 @@ def bench_physics(n_envs=1024):
         st = np.zeros((B, 12))
         st[:, 1] = 150.0
         args = (st, np.full(B, 150.0), np.zeros(B), np.zeros((B, 4)), np.tile(p, (B, 1)), np.zeros((B, 3400)),
-                np.zeros(B), np.full(B, 0.25), np.zeros((B, 4, 4)), 0.005, 4, np.zeros((B, ph.n_signals(2))))
+                np.zeros(B), np.full(B, 0.25), np.zeros((B, 16)), 0.005, 4, np.zeros((B, ph.n_signals(2))))
         out[key] = _rate(lambda: fn(*args), batch=B)
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
@@ -99,6 +99,14 @@ def bench_envs(n_envs=1024):
     v.reset(seed=0)
     A = np.zeros((n_envs, 4), dtype=np.float32)
     out["pod_vector_env_steps_s"] = _rate(lambda: v.step(A), batch=n_envs)
+    # over whole episodes: 1100 steps include every pod's autoreset (a new roughness track each),
+    # which a best-of-windows rate can miss (the 1024 episodes end together)
+    v.reset(seed=1)
+    v.step(A)
+    t0 = time.perf_counter()
+    for _ in range(1100):
+        v.step(A)
+    out["pod_vector_env_steps_s_with_resets"] = 1100 * n_envs / (time.perf_counter() - t0)
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
     cp = CartPoleVectorEnv(num_envs=n_envs)
@@ -144,6 +152,8 @@ def main(argv=None):
         "gym.make HyperloopPod-v0 vs gym.make Pendulum-v1 (target >= 1)": res["pod_env_make_steps_s"] / res["pendulum_make_steps_s"],
         "gym.make QuarterSuspension-v0 vs gym.make Pendulum-v1": res["quarter_env_make_steps_s"] / res["pendulum_make_steps_s"],
         "vector env (1024) vs CartPoleVectorEnv (1024) (target >= 0.1)": res["pod_vector_env_steps_s"] / cp,
+        "vector env (1024), 1100 steps with autoresets, vs CartPoleVectorEnv (1024)":
+            res["pod_vector_env_steps_s_with_resets"] / cp,
     }
     print("| measurement | steps/s |")
     print("|---|---|")

@@ -179,7 +179,7 @@ def pod_param_vector(v: VehicleParams | None = None, act: ActuatorParams | None 
 
 # ---------------------------------------------------------------------------
 # Compiled right-hand sides (one copy of the equations)
-from .track import track_elevation_at  # noqa: E402
+from .track import FEATURE_NONE, grid_elevation_at, track_elevation_at  # noqa: E402
 
 # Fast-math without the no-NaN/no-inf assumptions, so non-finite states stay detectable.
 _FM = {"contract", "arcp", "reassoc", "afn"}
@@ -217,80 +217,18 @@ def _corner_s(z_p, v_p, z_s, v_s, z_t, F_a, u_d, lift_v, drag_v, p):
     return F_k + F_b + F_m + F_a, -(F_k + F_b + F_a), F_b, drag, gap  # eq. 10a (+ actuator), 10b
 
 
-@numba.njit(cache=True, inline="always", fastmath=_FM)
-def _quarter_rhs_s(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats):
-    """Right-hand side of eq. 10 (with eq. 1a) for one quarter; ``y`` a 5-tuple.
-
-    Returns ``(dy, z_t, gap, F_damper, drag)``.
-    """
-    z_t = track_elevation_at(x_pos, grid, x0, dx, feats)
-    inv = 1.0 / (V * V + p[P_BETA] ** 2)
-    fp, fb, Fd, drag, gap = _corner_s(y[0], y[1], y[2], y[3], z_t, y[4], u_d, p[P_LL] * V * V * inv,
-                                      p[P_LD] * V * inv, p)
-    dF = (F_cmd - y[4]) / p[P_TAU] if p[P_TAU] > 0.0 else 0.0
-    return (y[1], fp / p[P_MP], y[3], fb / p[P_MS], dF), z_t, gap, Fd, drag
-
-
-@numba.njit(cache=True, fastmath=_FM)
-def _quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
-    """Array form of :func:`_quarter_rhs_s` (for solve_ivp): dy, and f = [., ., F_damper, drag, gap]."""
-    d, z_t, gap, Fd, drag = _quarter_rhs_s((y[0], y[1], y[2], y[3], y[4]), x_pos, V, F_cmd, u_d, p, grid, x0, dx,
-                                           feats)
-    for j in range(5):
-        dy[j] = d[j]
-    f[2], f[3], f[4] = Fd, drag, gap
-    return z_t
+@numba.njit(cache=True, inline="always")
+def _clip1(a):
+    if a > 1.0:
+        return 1.0
+    if a < -1.0:
+        return -1.0
+    return a
 
 
 @numba.njit(cache=True, inline="always")
 def _axpy5(y, a, k):
     return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4])
-
-
-@numba.njit(cache=True, inline="always", fastmath=_FM)
-def _pod_rhs_s(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, e0):
-    """Right-hand side of eq. 13 for one pod; ``y`` a 12-tuple, ``e0 = exp(−α h0)``.
-
-    Returns ``(dy, P, drag, gap_f, gap_r, F_damper_f, F_damper_r)``.
-    """
-    L2 = 0.5 * p[P_L]
-    V = y[1]
-    inv = 1.0 / (V * V + p[P_BETA] ** 2)
-    lift_v = p[P_LL] * V * V * inv
-    drag_v = p[P_LD] * V * inv
-    z_tf = track_elevation_at(y[0] + L2, grid, x0, dx, feats)
-    z_tr = track_elevation_at(y[0] - L2, grid, x0, dx, feats)
-    fp0, fb0, Fd0, d0, g0 = _corner_s(y[6], y[7], y[2] + L2 * y[4], y[3] + L2 * y[5], z_tf, y[10], u_d0, lift_v,
-                                      drag_v, p)
-    fp1, fb1, Fd1, d1, g1 = _corner_s(y[8], y[9], y[2] - L2 * y[4], y[3] - L2 * y[5], z_tr, y[11], u_d1, lift_v,
-                                      drag_v, p)
-    m_tot = p[P_MTOT]
-    # propulsion: drag feed-forward at the equilibrium gap plus a speed loop (REFERENCE §3.5)
-    P = 2.0 * drag_v * e0 + m_tot * (dVref + p[P_KV] * (Vref - V))
-    drag = d0 + d1
-    if p[P_TAU] > 0.0:
-        dF0 = (F_cmd0 - y[10]) / p[P_TAU]
-        dF1 = (F_cmd1 - y[11]) / p[P_TAU]
-    else:
-        dF0 = 0.0
-        dF1 = 0.0
-    dy = (
-        V,
-        (P - drag) / m_tot,  # eq. 13, surge
-        y[3],
-        (fb0 + fb1) / p[P_MS],  # eq. 13, heave (gravity balanced, see params)
-        y[5],
-        # eq. 13, pitch: lift moments at ±L/2; drag and propulsion act in the levitation
-        # plane H below the centre of mass (nose down for drag, nose up for thrust)
-        (L2 * (fb0 - fb1) + p[P_H] * (P - drag)) / p[P_I],
-        y[7],
-        fp0 / p[P_MP],
-        y[9],
-        fp1 / p[P_MP],
-        dF0,
-        dF1,
-    )
-    return dy, P, drag, g0, g1, Fd0, Fd1
 
 
 @numba.njit(cache=True, inline="always")
@@ -313,154 +251,255 @@ def _rk4_12(y, h, k1, k2, k3, k4):
             y[11] + c * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]))
 
 
-@numba.njit(cache=True, fastmath=_FM)
-def _pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
-    """Array form of :func:`_pod_rhs_s` (for solve_ivp and linearisation): dy, and per corner
-    f = [F on primary, F on body, F_damper, drag, gap] (the first two of them not filled)."""
-    yt = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
-    d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(yt, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats,
-                                              math.exp(-p[P_ALPHA] * p[P_H0]))
-    for j in range(12):
-        dy[j] = d[j]
-    f0[2], f0[4] = Fd0, g0
-    f1[2], f1[4] = Fd1, g1
-    f0[3] = f1[3] = 0.5 * drag
-    return P
+def _make_models(track_elevation_at):
+    """The right-hand sides and steppers, compiled for one track lookup.
 
-
-@numba.njit(cache=True, inline="always")
-def _clip1(a):
-    if a > 1.0:
-        return 1.0
-    if a < -1.0:
-        return -1.0
-    return a
-
-
-@numba.njit(cache=True, fastmath=_FM)
-def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
-    """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold).
-
-    The state lives in registers during the step (see :func:`_corner_s`).
+    Built twice: with :func:`~hyperloop_env.track.track_elevation_at` (grid plus analytic
+    features) and with :func:`~hyperloop_env.track.grid_elevation_at` (grid only), which
+    the steppers use when a track has no features (roughness, white noise). The mere
+    presence of the feature code (a branch with ``sin`` calls) in the RK4 loop cost
+    ~40 % of a pod-step, even when never taken (``python -m hyperloop_env.bench``).
+    One source, two compilations: still one copy of the equations.
     """
-    F_cmd = _clip1(a_act) * p[P_FMAX]
-    u_d = _clip1(a_damp) * p[P_DRANGE]
-    if p[P_TAU] <= 0.0:
-        y[4] = F_cmd
-    h = dt / nsub
-    s = (y[0], y[1], y[2], y[3], y[4])
-    xp = x_pos
-    vp0 = y[1]
-    vs0 = y[3]
-    c = h / 6.0
-    for _ in range(nsub):
-        k1 = _quarter_rhs_s(s, xp, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
-        k2 = _quarter_rhs_s(_axpy5(s, 0.5 * h, k1), xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
-        k3 = _quarter_rhs_s(_axpy5(s, 0.5 * h, k2), xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
-        k4 = _quarter_rhs_s(_axpy5(s, h, k3), xp + h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
-        s = (s[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), s[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-             s[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), s[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-             s[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
-        xp += h * V
-    d, z_t, gap, Fd, drag = _quarter_rhs_s(s, xp, V, F_cmd, u_d, p, grid, x0, dx, feats)
-    for j in range(5):
-        y[j] = s[j]
-    if dt > 0.0:
-        # accelerations are the mean over the control step (Δv/dt), as an averaging
-        # (integrate-and-dump) accelerometer reports them: an end-of-step sample would
-        # alias the content above the control Nyquist and could be gamed by a controller
-        a_s = (y[3] - vs0) / dt
-        a_p = (y[1] - vp0) / dt
-    else:
-        a_s, a_p = d[3], d[1]
-    sig[S_BODY_ACC] = a_s
-    sig[S_PRIM_ACC] = a_p
-    sig[S_GAP] = gap
-    sig[S_TRACK] = z_t
-    sig[S_TRAVEL] = y[2] - y[0]
-    sig[S_TRAVEL_RATE] = y[3] - y[1]
-    sig[S_ACT] = y[4]
-    sig[S_DAMP] = Fd
-    sig[S_BODY_Z] = y[2]
-    sig[S_PRIM_Z] = y[0]
-    sig[S_POWER] = y[4] * (y[1] - y[3])
-    o = N_CSIG
-    sig[o + 0] = 0.0
-    sig[o + 1] = 0.0
-    sig[o + 2] = V
-    sig[o + 3] = xp
-    sig[o + 4] = a_s
-    sig[o + 5] = drag
-    sig[o + 6] = drag
-    return xp
+
+    @numba.njit(cache=True, inline="always", fastmath=_FM)
+    def _quarter_rhs_s(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats):
+        """Right-hand side of eq. 10 (with eq. 1a) for one quarter; ``y`` a 5-tuple.
+
+        Returns ``(dy, z_t, gap, F_damper, drag)``.
+        """
+        z_t = track_elevation_at(x_pos, grid, x0, dx, feats)
+        inv = 1.0 / (V * V + p[P_BETA] ** 2)
+        fp, fb, Fd, drag, gap = _corner_s(y[0], y[1], y[2], y[3], z_t, y[4], u_d, p[P_LL] * V * V * inv,
+                                          p[P_LD] * V * inv, p)
+        dF = (F_cmd - y[4]) / p[P_TAU] if p[P_TAU] > 0.0 else 0.0
+        return (y[1], fp / p[P_MP], y[3], fb / p[P_MS], dF), z_t, gap, Fd, drag
 
 
-@numba.njit(cache=True, fastmath=_FM)
+    @numba.njit(cache=True, fastmath=_FM)
+    def _quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
+        """Array form of :func:`_quarter_rhs_s` (for solve_ivp): dy, and f = [., ., F_damper, drag, gap]."""
+        d, z_t, gap, Fd, drag = _quarter_rhs_s((y[0], y[1], y[2], y[3], y[4]), x_pos, V, F_cmd, u_d, p, grid, x0, dx,
+                                               feats)
+        for j in range(5):
+            dy[j] = d[j]
+        f[2], f[3], f[4] = Fd, drag, gap
+        return z_t
+
+
+    @numba.njit(cache=True, inline="always", fastmath=_FM)
+    def _pod_rhs_s(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, e0):
+        """Right-hand side of eq. 13 for one pod; ``y`` a 12-tuple, ``e0 = exp(−α h0)``.
+
+        Returns ``(dy, P, drag, gap_f, gap_r, F_damper_f, F_damper_r)``.
+        """
+        L2 = 0.5 * p[P_L]
+        V = y[1]
+        inv = 1.0 / (V * V + p[P_BETA] ** 2)
+        lift_v = p[P_LL] * V * V * inv
+        drag_v = p[P_LD] * V * inv
+        z_tf = track_elevation_at(y[0] + L2, grid, x0, dx, feats)
+        z_tr = track_elevation_at(y[0] - L2, grid, x0, dx, feats)
+        fp0, fb0, Fd0, d0, g0 = _corner_s(y[6], y[7], y[2] + L2 * y[4], y[3] + L2 * y[5], z_tf, y[10], u_d0, lift_v,
+                                          drag_v, p)
+        fp1, fb1, Fd1, d1, g1 = _corner_s(y[8], y[9], y[2] - L2 * y[4], y[3] - L2 * y[5], z_tr, y[11], u_d1, lift_v,
+                                          drag_v, p)
+        m_tot = p[P_MTOT]
+        # propulsion: drag feed-forward at the equilibrium gap plus a speed loop (REFERENCE §3.5)
+        P = 2.0 * drag_v * e0 + m_tot * (dVref + p[P_KV] * (Vref - V))
+        drag = d0 + d1
+        if p[P_TAU] > 0.0:
+            dF0 = (F_cmd0 - y[10]) / p[P_TAU]
+            dF1 = (F_cmd1 - y[11]) / p[P_TAU]
+        else:
+            dF0 = 0.0
+            dF1 = 0.0
+        dy = (
+            V,
+            (P - drag) / m_tot,  # eq. 13, surge
+            y[3],
+            (fb0 + fb1) / p[P_MS],  # eq. 13, heave (gravity balanced, see params)
+            y[5],
+            # eq. 13, pitch: lift moments at ±L/2; drag and propulsion act in the levitation
+            # plane H below the centre of mass (nose down for drag, nose up for thrust)
+            (L2 * (fb0 - fb1) + p[P_H] * (P - drag)) / p[P_I],
+            y[7],
+            fp0 / p[P_MP],
+            y[9],
+            fp1 / p[P_MP],
+            dF0,
+            dF1,
+        )
+        return dy, P, drag, g0, g1, Fd0, Fd1
+
+
+    @numba.njit(cache=True, fastmath=_FM)
+    def _pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
+        """Array form of :func:`_pod_rhs_s` (for solve_ivp and linearisation): dy, and per corner
+        f = [F on primary, F on body, F_damper, drag, gap] (the first two of them not filled)."""
+        yt = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
+        d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(yt, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats,
+                                                  math.exp(-p[P_ALPHA] * p[P_H0]))
+        for j in range(12):
+            dy[j] = d[j]
+        f0[2], f0[4] = Fd0, g0
+        f1[2], f1[4] = Fd1, g1
+        f0[3] = f1[3] = 0.5 * drag
+        return P
+
+
+    @numba.njit(cache=True, fastmath=_FM)
+    def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
+        """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold).
+
+        The state lives in registers during the step (see :func:`_corner_s`).
+        """
+        F_cmd = _clip1(a_act) * p[P_FMAX]
+        u_d = _clip1(a_damp) * p[P_DRANGE]
+        if p[P_TAU] <= 0.0:
+            y[4] = F_cmd
+        h = dt / nsub
+        s = (y[0], y[1], y[2], y[3], y[4])
+        xp = x_pos
+        vp0 = y[1]
+        vs0 = y[3]
+        c = h / 6.0
+        for _ in range(nsub):
+            k1 = _quarter_rhs_s(s, xp, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+            k2 = _quarter_rhs_s(_axpy5(s, 0.5 * h, k1), xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+            k3 = _quarter_rhs_s(_axpy5(s, 0.5 * h, k2), xp + 0.5 * h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+            k4 = _quarter_rhs_s(_axpy5(s, h, k3), xp + h * V, V, F_cmd, u_d, p, grid, x0, dx, feats)[0]
+            s = (s[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), s[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+                 s[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), s[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+                 s[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
+            xp += h * V
+        d, z_t, gap, Fd, drag = _quarter_rhs_s(s, xp, V, F_cmd, u_d, p, grid, x0, dx, feats)
+        for j in range(5):
+            y[j] = s[j]
+        if dt > 0.0:
+            # accelerations are the mean over the control step (Δv/dt), as an averaging
+            # (integrate-and-dump) accelerometer reports them: an end-of-step sample would
+            # alias the content above the control Nyquist and could be gamed by a controller
+            a_s = (y[3] - vs0) / dt
+            a_p = (y[1] - vp0) / dt
+        else:
+            a_s, a_p = d[3], d[1]
+        sig[S_BODY_ACC] = a_s
+        sig[S_PRIM_ACC] = a_p
+        sig[S_GAP] = gap
+        sig[S_TRACK] = z_t
+        sig[S_TRAVEL] = y[2] - y[0]
+        sig[S_TRAVEL_RATE] = y[3] - y[1]
+        sig[S_ACT] = y[4]
+        sig[S_DAMP] = Fd
+        sig[S_BODY_Z] = y[2]
+        sig[S_PRIM_Z] = y[0]
+        sig[S_POWER] = y[4] * (y[1] - y[3])
+        o = N_CSIG
+        sig[o + 0] = 0.0
+        sig[o + 1] = 0.0
+        sig[o + 2] = V
+        sig[o + 3] = xp
+        sig[o + 4] = a_s
+        sig[o + 5] = drag
+        sig[o + 6] = drag
+        return xp
+
+
+    @numba.njit(cache=True, fastmath=_FM)
+    def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
+        """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold on the commands).
+
+        ``action = [actuator_front, damper_front, actuator_rear, damper_rear]`` in [-1, 1].
+        The state lives in registers during the step (see :func:`_corner_s`).
+        """
+        F0 = _clip1(action[0]) * p[P_FMAX]
+        u0 = _clip1(action[1]) * p[P_DRANGE]
+        F1 = _clip1(action[2]) * p[P_FMAX]
+        u1 = _clip1(action[3]) * p[P_DRANGE]
+        if p[P_TAU] <= 0.0:
+            y[10] = F0
+            y[11] = F1
+        h = dt / nsub
+        e0 = math.exp(-p[P_ALPHA] * p[P_H0])
+        L2 = 0.5 * p[P_L]
+        s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
+        v_c0 = y[3]
+        w0 = y[5]
+        vpf0 = y[7]
+        vpr0 = y[9]
+        for _ in range(nsub):
+            k1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+            k2 = _pod_rhs_s(_axpy12(s, 0.5 * h, k1), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+            k3 = _pod_rhs_s(_axpy12(s, 0.5 * h, k2), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+            k4 = _pod_rhs_s(_axpy12(s, h, k3), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
+            s = _rk4_12(s, h, k1, k2, k3, k4)
+            Vref += h * dVref
+        d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)
+        for j in range(12):
+            y[j] = s[j]
+        if dt > 0.0:  # mean accelerations over the control step (see _quarter_advance)
+            a_c = (y[3] - v_c0) / dt
+            a_w = (y[5] - w0) / dt
+            a_pf = (y[7] - vpf0) / dt
+            a_pr = (y[9] - vpr0) / dt
+        else:
+            a_c, a_w, a_pf, a_pr = d[3], d[5], d[7], d[9]
+        for c in range(2):
+            o = c * N_CSIG
+            sgn = 1.0 if c == 0 else -1.0
+            ip = 6 + 2 * c
+            gap = g0 if c == 0 else g1
+            z_s = y[2] + sgn * L2 * y[4]
+            v_s = y[3] + sgn * L2 * y[5]
+            sig[o + S_BODY_ACC] = a_c + sgn * L2 * a_w
+            sig[o + S_PRIM_ACC] = a_pf if c == 0 else a_pr
+            sig[o + S_GAP] = gap
+            sig[o + S_TRACK] = p[P_H0] + y[ip] - gap  # h = h0 + z_p - z_t
+            sig[o + S_TRAVEL] = z_s - y[ip]
+            sig[o + S_TRAVEL_RATE] = v_s - y[ip + 1]
+            sig[o + S_ACT] = y[10 + c]
+            sig[o + S_DAMP] = Fd0 if c == 0 else Fd1
+            sig[o + S_BODY_Z] = z_s
+            sig[o + S_PRIM_Z] = y[ip]
+            sig[o + S_POWER] = y[10 + c] * (y[ip + 1] - v_s)
+        o = 2 * N_CSIG
+        sig[o + 0] = y[4]
+        sig[o + 1] = y[5]
+        sig[o + 2] = y[1]
+        sig[o + 3] = y[0]
+        sig[o + 4] = a_c
+        sig[o + 5] = drag
+        sig[o + 6] = P
+        return Vref
+
+    return _quarter_rhs_s, _quarter_rhs, _pod_rhs_s, _pod_rhs, _quarter_advance, _pod_advance
+
+
+_FULL = _make_models(track_elevation_at)
+_GRID = _make_models(grid_elevation_at)
+_quarter_rhs_s, _quarter_rhs, _pod_rhs_s, _pod_rhs = _FULL[:4]
+_FULL_QA, _FULL_PA = _FULL[4:]
+_GRID_QA, _GRID_PA = _GRID[4:]
+
+
+@numba.njit(cache=True)
+def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
+    """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold); see ``_make_models``."""
+    if feats[0] == FEATURE_NONE:
+        return _GRID_QA(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig)
+    return _FULL_QA(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig)
+
+
+@numba.njit(cache=True)
 def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
-    """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold on the commands).
+    """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold); see ``_make_models``.
 
     ``action = [actuator_front, damper_front, actuator_rear, damper_rear]`` in [-1, 1].
-    The state lives in registers during the step (see :func:`_corner_s`).
     """
-    F0 = _clip1(action[0]) * p[P_FMAX]
-    u0 = _clip1(action[1]) * p[P_DRANGE]
-    F1 = _clip1(action[2]) * p[P_FMAX]
-    u1 = _clip1(action[3]) * p[P_DRANGE]
-    if p[P_TAU] <= 0.0:
-        y[10] = F0
-        y[11] = F1
-    h = dt / nsub
-    e0 = math.exp(-p[P_ALPHA] * p[P_H0])
-    L2 = 0.5 * p[P_L]
-    s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
-    v_c0 = y[3]
-    w0 = y[5]
-    vpf0 = y[7]
-    vpr0 = y[9]
-    for _ in range(nsub):
-        k1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
-        k2 = _pod_rhs_s(_axpy12(s, 0.5 * h, k1), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
-        k3 = _pod_rhs_s(_axpy12(s, 0.5 * h, k2), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
-        k4 = _pod_rhs_s(_axpy12(s, h, k3), Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)[0]
-        s = _rk4_12(s, h, k1, k2, k3, k4)
-        Vref += h * dVref
-    d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0)
-    for j in range(12):
-        y[j] = s[j]
-    if dt > 0.0:  # mean accelerations over the control step (see _quarter_advance)
-        a_c = (y[3] - v_c0) / dt
-        a_w = (y[5] - w0) / dt
-        a_pf = (y[7] - vpf0) / dt
-        a_pr = (y[9] - vpr0) / dt
-    else:
-        a_c, a_w, a_pf, a_pr = d[3], d[5], d[7], d[9]
-    for c in range(2):
-        o = c * N_CSIG
-        sgn = 1.0 if c == 0 else -1.0
-        ip = 6 + 2 * c
-        gap = g0 if c == 0 else g1
-        z_s = y[2] + sgn * L2 * y[4]
-        v_s = y[3] + sgn * L2 * y[5]
-        sig[o + S_BODY_ACC] = a_c + sgn * L2 * a_w
-        sig[o + S_PRIM_ACC] = a_pf if c == 0 else a_pr
-        sig[o + S_GAP] = gap
-        sig[o + S_TRACK] = p[P_H0] + y[ip] - gap  # h = h0 + z_p - z_t
-        sig[o + S_TRAVEL] = z_s - y[ip]
-        sig[o + S_TRAVEL_RATE] = v_s - y[ip + 1]
-        sig[o + S_ACT] = y[10 + c]
-        sig[o + S_DAMP] = Fd0 if c == 0 else Fd1
-        sig[o + S_BODY_Z] = z_s
-        sig[o + S_PRIM_Z] = y[ip]
-        sig[o + S_POWER] = y[10 + c] * (y[ip + 1] - v_s)
-    o = 2 * N_CSIG
-    sig[o + 0] = y[4]
-    sig[o + 1] = y[5]
-    sig[o + 2] = y[1]
-    sig[o + 3] = y[0]
-    sig[o + 4] = a_c
-    sig[o + 5] = drag
-    sig[o + 6] = P
-    return Vref
+    if feats[0] == FEATURE_NONE:
+        return _GRID_PA(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig)
+    return _FULL_PA(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig)
 
 
 def _make_batch(parallel: bool):

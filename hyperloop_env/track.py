@@ -29,6 +29,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from . import _kernel_cache
+
+_kernel_cache.check()  # before any kernel runs: drop cache entries compiled from older sources
+
 __all__ = [
     "TrackProfile",
     "track_elevation_at",
@@ -51,22 +55,27 @@ FEATURE_SINE = 3  # [kind, amplitude_m, wavelength_m, phase_rad]
 MAX_FEATURES = 4
 
 
+@numba.njit(cache=True, inline="always")
+def grid_elevation_at(x, grid, x0, dx, feats):
+    """Elevation [m] at ``x`` from the grid alone (linear interpolation; ends hold); ``feats`` unused."""
+    n = grid.shape[0]
+    u = (x - x0) / dx
+    if u <= 0.0:
+        return np.float64(grid[0])
+    if u >= n - 1:
+        return np.float64(grid[n - 1])
+    i = int(u)
+    w = u - i
+    return grid[i] * (1.0 - w) + grid[i + 1] * w
+
+
 @numba.njit(cache=True, fastmath=False)
 def track_elevation_at(x, grid, x0, dx, feats):
     """Elevation [m] at position ``x`` [m] of one profile (grid + analytic features).
 
     Beyond the grid the end values hold. Compiled: used inside the physics kernels.
     """
-    n = grid.shape[0]
-    u = (x - x0) / dx
-    if u <= 0.0:
-        z = grid[0]
-    elif u >= n - 1:
-        z = grid[n - 1]
-    else:
-        i = int(u)
-        w = u - i
-        z = grid[i] * (1.0 - w) + grid[i + 1] * w
+    z = grid_elevation_at(x, grid, x0, dx, feats)
     # feats: the (K, 4) feature rows, flattened (row k at 4k)
     for k in range(feats.shape[0] // 4):
         f = 4 * k
