@@ -29,6 +29,7 @@ from .physics import (
     P_H0,
     P_FMAX,
     P_L,
+    S_ACT,
     S_BODY_ACC,
     S_BODY_Z,
     S_GAP,
@@ -41,8 +42,8 @@ from .physics import (
 )
 
 # task parameter layout
-T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS, T_NOISY = range(9)
-N_TASK = 9
+T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS, T_NOISY, T_VEL_DECAY = range(10)
+N_TASK = 10
 
 TERMINATION_REASONS = {0: None, 1: "contact", 2: "travel_limit", 3: "non_finite", -1: "invalid_action"}
 REWARD_TERMS = ("comfort", "effort", "travel", "gap")
@@ -54,6 +55,16 @@ SENSOR_CHANNELS_CORNER = (
     ("body_acceleration", "m/s^2"),
     ("primary_acceleration", "m/s^2"),
 )
+#: appended after the corner blocks (and the pod's pitch rate and speed): per corner, the
+#: on-board estimate of the body's vertical velocity (the noisy accelerometer reading through a
+#: leaky integrator, time constant VELOCITY_ESTIMATE_TAU_S, i.e. a 0.08 Hz high-pass against drift),
+#: then the actuator's force (load cell). With them the sensor observation carries, noisy, every
+#: state of a corner that the full-state LQR uses.
+SENSOR_EXTRA_CORNER = (
+    ("body_velocity_estimate", "m/s"),
+    ("actuator_force", "N"),
+)
+VELOCITY_ESTIMATE_TAU_S = 2.0
 STATE_CHANNELS_CORNER = (
     ("z_p", "m"),
     ("zdot_p", "m/s"),
@@ -66,6 +77,14 @@ STATE_CHANNELS_CORNER = (
 #: default sensor noise standard deviations, per channel (corner block), SI units
 SENSOR_NOISE_CORNER = (1e-5, 1e-5, 1e-3, 1e-2, 1e-2)
 SENSOR_NOISE_POD_EXTRA = (1e-4, 1e-2)  # pitch rate [rad/s], speed [m/s]
+#: per corner, for SENSOR_EXTRA_CORNER: the estimate inherits the accelerometer's noise; load cell 10 N
+SENSOR_NOISE_EXTRA_CORNER = (0.0, 10.0)
+
+
+def sensor_noise_defaults(n_corners: int) -> tuple:
+    """Default noise std of each sensor channel, in the order of :func:`observation_labels`."""
+    extra = tuple(v for v in SENSOR_NOISE_EXTRA_CORNER for _ in range(n_corners))
+    return SENSOR_NOISE_CORNER * n_corners + (SENSOR_NOISE_POD_EXTRA if n_corners == 2 else ()) + extra
 
 
 def observation_labels(n_corners: int, state: bool) -> list[tuple[str, str]]:
@@ -80,6 +99,10 @@ def observation_labels(n_corners: int, state: bool) -> list[tuple[str, str]]:
         if not state:
             labels.append(("pitch_rate", "rad/s"))
         labels.append(("speed_deviation", "m/s"))
+    if not state:
+        for name, unit in SENSOR_EXTRA_CORNER:
+            for c in corners:
+                labels.append((f"{name}_{c}" if c else name, unit))
     return labels
 
 
@@ -162,6 +185,8 @@ def _observe_quarter(y, sig, p, vref, state_obs, out):
         out[2] = sig[S_TRAVEL_RATE]
         out[3] = sig[S_BODY_ACC]
         out[4] = sig[S_PRIM_ACC]
+        out[5] = 0.0  # body velocity estimate: filled in by _emit from the noisy accelerometer
+        out[6] = sig[S_ACT]
 
 
 @numba.njit(cache=True)
@@ -191,6 +216,10 @@ def _observe_pod(y, sig, p, vref, state_obs, out):
         out[k] = sig[v + 1]
         k += 1
     out[k] = y[1] - vref
+    if not state_obs:
+        for c in range(2):
+            out[k + 1 + c] = 0.0  # body velocity estimates: filled in by _emit
+            out[k + 3 + c] = sig[c * N_CSIG + S_ACT]
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -237,8 +266,12 @@ def _sensor_noise(row, lay, out):
 
 
 @numba.njit(cache=True)
-def _emit(row, lay, raw, noisy):
-    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one."""
+def _emit(row, lay, raw, noisy, dt, decay):
+    """Sensor noise and delay: write the noisy reading into the ring, return the delayed one.
+
+    With sensor observations, the body velocity estimates are formed here, from the noisy
+    accelerometer readings: ``v <- decay v + dt a`` (a leaky integrator; state in the row).
+    """
     no, D1 = lay[L_NOBS], lay[L_D1]
     steps = int(row[lay[L_STEPS]])
     slot = steps % D1
@@ -251,6 +284,15 @@ def _emit(row, lay, raw, noisy):
     else:
         for j in range(no):
             hist[j] = raw[j]
+    v0 = lay[L_VEL0]
+    if v0 >= 0:
+        e0 = lay[L_EST]
+        for c in range(lay[L_NC]):
+            v = row[e0 + c]
+            if dt > 0.0:
+                v = decay * v + dt * hist[5 * c + 3]  # channel 3 of each corner block: body acceleration
+                row[e0 + c] = v
+            hist[v0 + c] = v
     r0 = lay[L_HIST] + ((steps + 1) % D1) * no  # the oldest entry (D steps ago)
     o0 = lay[L_OBS]
     for j in range(no):
@@ -263,25 +305,26 @@ def _emit(row, lay, raw, noisy):
 # arrays: numba unboxes each array argument at ~0.1-0.2 µs, which at ~10 µs per
 # single-env step was a fifth of it with the 16 arguments of the first version.
 BLOCKS = ("state", "a", "b", "sig", "raw", "reward", "terms", "x0", "dx", "act", "params", "feats", "task", "sos",
-          "wk", "steps", "status", "elapsed", "time", "nstd", "key", "ncount", "hist", "obs")
+          "wk", "steps", "status", "elapsed", "time", "nstd", "key", "ncount", "est", "hist", "obs")
 (L_STATE, L_A, L_B, L_SIG, L_RAW, L_REWARD, L_TERMS, L_X0, L_DX, L_ACT, L_PARAMS, L_FEATS, L_TASK, L_SOS, L_WK,
- L_STEPS, L_STATUS, L_ELAPSED, L_TIME, L_NSTD, L_KEY, L_NCOUNT, L_HIST, L_OBS) = range(len(BLOCKS))
-# sizes, after the offsets and the total width
-(L_WIDTH, L_NSTATE, L_NSIG, L_NOBS, L_NACT, L_NSEC, L_D1, L_NC, L_NFEAT) = range(len(BLOCKS), len(BLOCKS) + 9)
+ L_STEPS, L_STATUS, L_ELAPSED, L_TIME, L_NSTD, L_KEY, L_NCOUNT, L_EST, L_HIST, L_OBS) = range(len(BLOCKS))
+# sizes, after the offsets and the total width; L_VEL0: observation index of the first velocity estimate (-1: none)
+(L_WIDTH, L_NSTATE, L_NSIG, L_NOBS, L_NACT, L_NSEC, L_D1, L_NC, L_NFEAT, L_VEL0) = range(len(BLOCKS), len(BLOCKS) + 10)
 
 
 def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int, delay_steps: int,
-                n_features: int) -> np.ndarray:
+                n_features: int, state_obs: bool = False) -> np.ndarray:
     """Column offsets of the blocks of ``BLOCKS`` in a row of the packed buffer, then its width and the sizes."""
     sizes = {"state": n_state, "sig": n_sig, "raw": n_obs, "terms": 4, "act": 2 * n_corners, "params": N_PARAMS_,
              "feats": 4 * n_features, "task": N_TASK, "sos": 6 * n_sec, "wk": 2 * n_sec * n_corners,
-             "nstd": n_obs, "key": 2, "hist": (delay_steps + 1) * n_obs, "obs": n_obs}
+             "nstd": n_obs, "key": 2, "est": n_corners, "hist": (delay_steps + 1) * n_obs, "obs": n_obs}
     offsets, o = [], 0
     for name in BLOCKS:
         offsets.append(o)
         o += sizes.get(name, 1)
-    return np.array(offsets + [o, n_state, n_sig, n_obs, 2 * n_corners, n_sec, delay_steps + 1, n_corners, n_features],
-                    dtype=np.int64)
+    vel0 = -1 if state_obs else n_obs - len(SENSOR_EXTRA_CORNER) * n_corners
+    return np.array(offsets + [o, n_state, n_sig, n_obs, 2 * n_corners, n_sec, delay_steps + 1, n_corners, n_features,
+                               vel0], dtype=np.int64)
 
 
 @numba.njit(cache=True, inline="always")
@@ -328,7 +371,7 @@ def _make_task_steps(parallel):
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
             _observe_pod(y, sig, p, vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
-            _emit(row, lay, raw, task[T_NOISY] != 0.0)
+            _emit(row, lay, raw, task[T_NOISY] != 0.0, dt, task[T_VEL_DECAY])
 
     def quarter_task_step(fb, lay, grids, dt, nsub):
         """As pod_task_step for quarter suspensions; column ``a`` = position [m], ``b`` = speed [m/s]."""
@@ -354,7 +397,7 @@ def _make_task_steps(parallel):
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
             _observe_quarter(y, sig, p, speed, task[T_STATE_OBS] != 0.0, raw)
-            _emit(row, lay, raw, task[T_NOISY] != 0.0)
+            _emit(row, lay, raw, task[T_NOISY] != 0.0, dt, task[T_VEL_DECAY])
 
     return pod_task_step, quarter_task_step
 

@@ -212,7 +212,7 @@ def test_trained_policy_matches_vecnormalize_and_framestack():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
 
-    n, n_obs = 2, 12
+    n, n_obs = 2, 16
     venv = VecNormalize(VecFrameStack(make_vec_env(POD, n_envs=n, seed=1, env_kwargs=SHORT), n_stack=3))
     venv.reset()
     for _ in range(40):  # gather some statistics
@@ -356,7 +356,7 @@ def test_train_ppo_native_vector_env(tmp_path):
     assert _num_timesteps(tmp_path / "ppo" / "model.zip") == 256
     assert (tmp_path / "ppo" / "vecnormalize.pkl").is_file()
     policy = load_policy(tmp_path / "ppo" / "model.zip")
-    a, _ = policy.predict(np.zeros((3, 12), dtype=np.float32))
+    a, _ = policy.predict(np.zeros((3, 16), dtype=np.float32))
     assert a.shape == (3, 4)
 
 

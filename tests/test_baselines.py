@@ -194,7 +194,7 @@ def test_env_spec_from_every_kind_of_env():
     except ImportError:  # pragma: no cover - the adapter is optional here
         return
     sb3 = make_sb3_vec_env(QUARTER, n_envs=2, seed=0)
-    assert env_spec(sb3).n_obs == 5
+    assert env_spec(sb3).n_obs == 7
 
 
 def test_evaluate_policy_accepts_a_controller():

@@ -111,7 +111,7 @@ def test_make_with_module_prefix_in_fresh_interpreter():
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60,
                          env={**os.environ, "PYTHONPATH": pythonpath})
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == [str(hyperloop_env.MAX_EPISODE_STEPS), "(12,)"]
+    assert out.stdout.split() == [str(hyperloop_env.MAX_EPISODE_STEPS), "(16,)"]
 
 
 # ---------------------------------------------------------------------------
@@ -329,10 +329,10 @@ def test_sb3_subproc_vec_env_steps():
     try:
         venv.seed(5)
         obs = venv.reset()
-        assert obs.shape == (2, 12)
+        assert obs.shape == (2, 16)
         for _ in range(5):
             obs, rewards, dones, infos = venv.step(np.zeros((2, 4), np.float32))
-        assert obs.shape == (2, 12) and rewards.shape == (2,) and not dones.any()
+        assert obs.shape == (2, 16) and rewards.shape == (2,) and not dones.any()
         ref = gym.make(POD, sensor_noise=0.0)
         ref.reset(seed=6)
         for _ in range(5):
@@ -634,7 +634,7 @@ def test_sb3_adapter_shapes_seeds_and_terminal_observation():
     n_envs, seed, horizon = 3, 21, 10
     venv = make_sb3_vec_env(QUARTER, n_envs, seed=seed, max_episode_steps=horizon, episode_s=horizon * DT)
     obs = venv.reset()
-    assert obs.shape == (n_envs, 5) and obs.dtype == np.float32
+    assert obs.shape == (n_envs, 7) and obs.dtype == np.float32
     singles = [gym.make(QUARTER, max_episode_steps=horizon, episode_s=horizon * DT) for _ in range(n_envs)]
     for i, env in enumerate(singles):
         np.testing.assert_array_equal(obs[i], env.reset(seed=seed + i)[0])
@@ -668,7 +668,7 @@ def test_sb3_adapter_terminated_episode_is_not_a_time_limit():
             break
     assert dones.tolist() == [True, False]
     assert infos[0]["TimeLimit.truncated"] is False and infos[0]["termination"] == "travel_limit"
-    assert infos[0]["terminal_observation"].shape == (5,) and infos[1] == {}
+    assert infos[0]["terminal_observation"].shape == (7,) and infos[1] == {}
 
 
 def test_sb3_adapter_attributes_and_methods():
@@ -824,11 +824,12 @@ def _noise_samples(env_id, n_steps, seed=0, **kw):
 @pytest.mark.parametrize("env_id", IDS)
 def test_sensor_noise_is_white_gaussian_with_the_documented_std(env_id):
     n_c = 2 if env_id == POD else 1
-    std = np.array(tasks.SENSOR_NOISE_CORNER * n_c + (tasks.SENSOR_NOISE_POD_EXTRA if n_c == 2 else ()))
-    e = _noise_samples(env_id, 3000, sensor_noise=1.0) / std
+    std = np.array(tasks.sensor_noise_defaults(n_c))
+    assert std.shape == (N_OBS_SENSORS[env_id],)
     # float32 observations: compare where the rounding of the clean value is far below the noise
+    # (and not the velocity estimates, which integrate the accelerometer's noise)
     ok = np.abs(std) > 1e-4
-    e = e[:, ok]
+    e = _noise_samples(env_id, 3000, sensor_noise=1.0)[:, ok] / std[ok]
     assert np.all(np.abs(e.mean(axis=0)) < 0.1)
     np.testing.assert_allclose(e.std(axis=0), 1.0, rtol=0.06)
     assert np.all(np.abs(np.mean(e[1:] * e[:-1], axis=0)) < 0.08)  # white in time
@@ -845,3 +846,37 @@ def test_sensor_noise_scale_and_seed():
     c = _noise_samples(POD, 200, seed=5, sensor_noise=1.0)
     assert not np.allclose(b, c)
     assert np.all(np.abs(b[0, :5]) > 0)  # the first reading after reset is noisy too
+
+
+N_OBS_SENSORS = {POD: 16, QUARTER: 7}
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_body_velocity_estimate_follows_the_true_body_velocity(env_id):
+    env = gym.make(env_id)  # sensors with the default noise
+    obs, _ = env.reset(seed=11)
+    labels = [n for n, _ in env.unwrapped.observation_labels]
+    assert len(labels) == N_OBS_SENSORS[env_id] == obs.shape[0]
+    core = env.unwrapped.core
+    iv = labels.index("body_velocity_estimate_front" if env_id == POD else "body_velocity_estimate")
+    ia = labels.index("actuator_force_front" if env_id == POD else "actuator_force")
+    rng = np.random.default_rng(0)
+    est, true, force, force_true = [], [], [], []
+    for _ in range(800):
+        obs, *_ = env.step(rng.uniform(-0.5, 0.5, env.action_space.shape).astype(np.float32))
+        y = core.states[0]
+        true.append(y[3] + 0.5 * core.params[0, physics.P_L] * y[5] if env_id == POD else y[3])
+        est.append(obs[iv])
+        force.append(obs[ia])
+        force_true.append(y[10] if env_id == POD else y[4])
+    est, true = np.array(est[200:]), np.array(true[200:])  # after the 2 s integrator settles
+    assert np.corrcoef(est, true)[0, 1] > 0.95
+    assert np.sqrt(np.mean((est - true) ** 2)) < 0.3 * np.sqrt(np.mean(true**2))
+    np.testing.assert_allclose(force, force_true, atol=60.0)  # 10 N load-cell noise
+    assert np.std(force_true) > 200.0
+
+
+def test_state_observations_have_no_estimates():
+    env = gym.make(POD, observe="state")
+    assert env.observation_space.shape == (13,)
+    assert not any("estimate" in n for n, _ in env.unwrapped.observation_labels)

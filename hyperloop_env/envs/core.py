@@ -207,7 +207,7 @@ class SuspensionCore:
         # sensor noise std per observation channel (state observations are exact)
         if sensor_noise is None:
             sensor_noise = 0.0
-        base = np.array(tasks.SENSOR_NOISE_CORNER * n_corners + (tasks.SENSOR_NOISE_POD_EXTRA if n_corners == 2 else ()))
+        base = np.array(tasks.sensor_noise_defaults(n_corners))
         if state_obs:
             self.noise_std = np.zeros(self.n_obs)
         elif np.ndim(sensor_noise) == 0:
@@ -231,6 +231,7 @@ class SuspensionCore:
         t[tasks.T_MIN_GAP] = self.task.min_gap_m
         t[tasks.T_STATE_OBS] = 1.0 if state_obs else 0.0
         t[tasks.T_NOISY] = 1.0 if self._noisy else 0.0
+        t[tasks.T_VEL_DECAY] = math.exp(-self.control_dt_s / tasks.VELOCITY_ESTIMATE_TAU_S)
         if self.task.weighting == "wk":
             from ..criteria import weighting_sos
 
@@ -242,7 +243,7 @@ class SuspensionCore:
 
         B = batch
         self.layout = lay = tasks.make_layout(n_corners, self.n_state, ph.n_signals(n_corners), self.n_obs,
-                                              self.sos.shape[0], sensor_delay_steps, trk.MAX_FEATURES)
+                                              self.sos.shape[0], sensor_delay_steps, trk.MAX_FEATURES, state_obs)
         self.fb = np.zeros((B, int(lay[tasks.L_WIDTH])))  # packed per-pod floats, see tasks.make_layout
         self._bind_views()
         self.params[:] = self.nominal_params
@@ -312,6 +313,7 @@ class SuspensionCore:
         self.noise_std_rows = cols(tasks.L_NSTD, no)
         self.noise_key = cols(tasks.L_KEY, 2)  # 64-bit key of the pod's noise, as two 32-bit halves
         self.noise_count = cols(tasks.L_NCOUNT)  # noise draws since reset
+        self.velocity_estimate = cols(tasks.L_EST, self.n_corners)  # leaky integrators of the body accelerometers
         self.obs = cols(tasks.L_OBS, no)  # float64 here; the envs hand out float32 copies
         if hasattr(self, "_step_fn"):
             # the compiled call's arguments, prebuilt: attribute lookups cost as much as the physics
@@ -414,6 +416,7 @@ class SuspensionCore:
         self.actions[i] = 0.0
         self._seed_noise(i)
         self.steps[i] = 0
+        self.velocity_estimate[i] = 0.0
         self._step_fn(self.fb[i : i + 1], self.layout, self.grids[i : i + 1], 0.0, self.substeps)
         self.hist[i, :, :] = self.hist[i, 0]  # the first (noisy) reading, in slot 0, fills the delay line
         self.obs[i] = self.hist[i, 0]

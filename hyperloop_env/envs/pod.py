@@ -196,7 +196,7 @@ class PodEnv(_SuspensionEnv):
     no lag, any damper force (the paper's ideal actuators). F_d = 20 kN in both.
 
     ## Observation Space
-    ``Box(-1e9, 1e9, float32)`` (i.e. unbounded in practice), SI units. ``observe="sensors"`` (default, 12 values,
+    ``Box(-1e9, 1e9, float32)`` (i.e. unbounded in practice), SI units. ``observe="sensors"`` (default, 16 values,
     with Gaussian noise and an optional delay):
 
     | idx | observation | unit | noise std |
@@ -208,6 +208,11 @@ class PodEnv(_SuspensionEnv):
     | 4 / 9 | primary (magnet) vertical acceleration | m/s² | 1e-2 |
     | 10 | pitch rate | rad/s | 1e-4 |
     | 11 | speed deviation V − V_ref | m/s | 1e-2 |
+    | 12 / 13 | body vertical velocity estimate, front / rear: the noisy accelerometer (3 / 8) through a leaky integrator, τ = 2 s (a 0.08 Hz high-pass against drift), as an on-board filter would form it | m/s | (its input's) |
+    | 14 / 15 | actuator force (load cell), front / rear | N | 10 |
+
+    With 12–15 the sensors carry (noisy, high-passed) every state of a corner that the
+    full-state LQR uses: gap deviation, travel, and the body and primary velocities.
 
     ``observe="state"`` (13 values, exact): per corner (front 0–5, rear 6–11)
     ``z_p [m], ż_p [m/s], z_s [m], ż_s [m/s], z_t [m] (track under the corner),
@@ -287,8 +292,9 @@ class QuarterSuspensionEnv(_SuspensionEnv):
     ``Box(-1, 1, (2,), float32)``: 0 primary actuator force, 1 damper command (see PodEnv).
 
     ## Observation Space
-    ``observe="sensors"`` (5): air gap deviation [m], suspension travel [m], travel
-    rate [m/s], body acceleration [m/s²], primary acceleration [m/s²].
+    ``observe="sensors"`` (7): air gap deviation [m], suspension travel [m], travel
+    rate [m/s], body acceleration [m/s²], primary acceleration [m/s²], body velocity
+    estimate [m/s], actuator force [N] (noise and estimate as in :class:`PodEnv`).
     ``observe="state"`` (6): z_p [m], ż_p [m/s], z_s [m], ż_s [m/s], z_t [m], F_a [N].
 
     ## Rewards, Starting State, Episode End
