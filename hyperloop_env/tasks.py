@@ -227,7 +227,8 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S32 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(32)
 _LO32 = np.uint64(0xFFFFFFFF)
-_NOISE_STRIDE = np.uint64(64)  # counter stride: up to 128 channels per step stay distinct
+_NOISE_TRIES = 16  # polar-method attempts per pair (all rejected: p = 0.215**16 ~ 2e-11)
+_NOISE_STRIDE = np.uint64(256)  # hash indices per step: 16 pairs x 16 attempts (n_obs <= 32)
 
 
 @numba.njit(cache=True, inline="always")
@@ -240,13 +241,14 @@ def _mix64(z):
 
 @numba.njit(cache=True)
 def _sensor_noise(row, lay, out):
-    """Standard normal noise for one step of one pod, into ``out`` (n_obs), times the channel std.
+    """Gaussian noise for one step of one pod, into ``out`` (n_obs): N(0, 1) times the channel std.
 
-    Counter-based, in the kernel: hash(key, step counter, pair) -> two 32-bit uniforms ->
-    Box-Muller. The key comes from the pod's ``np_random`` at each reset, so a seed fixes
-    the noise, and pod i of a vector env sees exactly the noise of the single env seeded
-    s+i. Drawing per pod from numpy instead costs a Generator call per pod (~5 µs x 1024
-    pods, or a 7 MB buffer of pre-drawn rows), which was a third of a vector step.
+    Counter-based, in the kernel: hash(key, step counter, index) -> two 32-bit uniforms on
+    (-1, 1) -> Marsaglia's polar method (no sin/cos: half the cost of Box-Muller, which was
+    a quarter of a pod-step). The key comes from the pod's ``np_random`` at each reset, so
+    a seed fixes the noise and pod i of a vector env sees exactly the noise of the single
+    env seeded s+i. Drawing per pod from numpy instead costs a Generator call per pod
+    (~5 µs x 1024 pods, or a 7 MB buffer of pre-drawn rows), a third of a vector step.
     """
     no = lay[L_NOBS]
     k0 = lay[L_KEY]
@@ -254,14 +256,23 @@ def _sensor_noise(row, lay, out):
     base = key + np.uint64(np.int64(row[lay[L_NCOUNT]])) * _NOISE_STRIDE * _GOLDEN
     sd = lay[L_NSTD]
     for q in range((no + 1) // 2):
-        z = _mix64(base + np.uint64(q + 1) * _GOLDEN)
-        u1 = (np.float64(z >> _S32) + 0.5) * 2.3283064365386963e-10  # (0, 1)
-        u2 = np.float64(z & _LO32) * 2.3283064365386963e-10
-        r = math.sqrt(-2.0 * math.log(u1))
+        u = 0.0
+        v = 0.0
+        s = 0.0
+        for t in range(_NOISE_TRIES):
+            z = _mix64(base + np.uint64(q * _NOISE_TRIES + t + 1) * _GOLDEN)
+            u = np.float64(z >> _S32) * 4.656612873077393e-10 - 1.0  # [-1, 1)
+            v = np.float64(z & _LO32) * 4.656612873077393e-10 - 1.0
+            s = u * u + v * v
+            if 0.0 < s < 1.0:
+                break
+        if not (0.0 < s < 1.0):  # never in practice; keep the output finite and bounded
+            u, v, s = 0.6, 0.0, 0.36
+        f = math.sqrt(-2.0 * math.log(s) / s)
         j = 2 * q
-        out[j] = row[sd + j] * r * math.cos(2.0 * math.pi * u2)
+        out[j] = row[sd + j] * u * f
         if j + 1 < no:
-            out[j + 1] = row[sd + j + 1] * r * math.sin(2.0 * math.pi * u2)
+            out[j + 1] = row[sd + j + 1] * v * f
     row[lay[L_NCOUNT]] += 1.0
 
 
@@ -322,6 +333,8 @@ def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int
     for name in BLOCKS:
         offsets.append(o)
         o += sizes.get(name, 1)
+    if n_obs > 32:
+        raise ValueError(f"at most 32 observation channels (the noise hash's stride), got {n_obs}")
     vel0 = -1 if state_obs else n_obs - len(SENSOR_EXTRA_CORNER) * n_corners
     return np.array(offsets + [o, n_state, n_sig, n_obs, 2 * n_corners, n_sec, delay_steps + 1, n_corners, n_features,
                                vel0], dtype=np.int64)
