@@ -102,6 +102,8 @@ class EnvSpec:
     linear: bool
     observation_labels: tuple
     task: object
+    substeps: int = 4
+    """RK4 substeps per control step of the env (its discrete dynamics, for ``lqr`` with ``cost="reward"``)."""
 
     @property
     def force_limit_N(self) -> float:
@@ -180,6 +182,7 @@ def env_spec(env) -> EnvSpec:
         linear=bool(core.linear),
         observation_labels=tuple(tasks.observation_labels(core.n_corners, core.observe == "state")),
         task=core.task,
+        substeps=int(core.substeps),
     )
 
 
@@ -643,6 +646,9 @@ class LQRController(LinearController):
     halves the peak travel (22 mm) at the same Wk-weighted body acceleration
     (0.89 m/s² ideal; 1.04 instead of 1.13 physical). Options: ``acc_ref_m_s2``, ``travel_weight``, ``travel_limit_m``,
     ``gap_weight``, ``gap_scale_m``, ``effort_weight``, ``damper_weight``, ``cost``.
+    ``cost="reward"`` designs on exactly the env's per-step cost with the env's own
+    weights (travel 0.1, free damper): the optimum of the linear quarter env with ideal
+    actuators, the reference of the LQ benchmark (``docs/benchmarks.md``).
 
     For the pod the same gain runs on each corner's state: at the default spacing
     L = 2√(I_θ/m) the body's mass matrix in the corner coordinates is diagonal and
@@ -674,13 +680,17 @@ class LQRController(LinearController):
         if unknown:
             raise ValueError(f"lqr: unknown option(s) {unknown}; accepted: {sorted(defaults)}")
         defaults.update(weights)
-        if defaults["effort_weight"] <= 0 or defaults["damper_weight"] <= 0:
+        if cost not in ("integral", "sampled", "reward"):
+            raise ValueError(f"lqr: cost must be 'integral', 'sampled' or 'reward', got {cost!r}")
+        if cost == "reward":  # the env's own cost, weights included: the optimum of the LQ problem
+            defaults.update(travel_weight=t.travel_weight, damper_weight=0.0)
+            defaults.update(weights)
+        elif defaults["effort_weight"] <= 0 or defaults["damper_weight"] <= 0:
             # the env allows effort_weight = 0; R needs a positive weight
             defaults["effort_weight"] = defaults["effort_weight"] or 1e-4
             defaults["damper_weight"] = defaults["damper_weight"] or 1e-4
-        if cost not in ("integral", "sampled"):
-            raise ValueError(f"lqr: cost must be 'integral' or 'sampled', got {cost!r}")
-        self.design = design.lqr_design(q, spec.actuators, spec.control_dt_s, design.LQRWeights(**defaults), cost)
+        self.design = design.lqr_design(q, spec.actuators, spec.control_dt_s, design.LQRWeights(**defaults), cost,
+                                        rk4_substeps=spec.substeps if cost == "reward" else None)
         self.options = dict(defaults, cost=cost)
         d = self.design
         block = design.STATE_BLOCK

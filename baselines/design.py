@@ -251,7 +251,7 @@ class LQRWeights:
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
                 raise ValueError(f"LQRWeights.{f.name} must be a finite number >= 0, got {v!r}")
-        for name in ("acc_ref_m_s2", "travel_limit_m", "gap_scale_m", "effort_weight", "damper_weight"):
+        for name in ("acc_ref_m_s2", "travel_limit_m", "gap_scale_m"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"LQRWeights.{name} must be > 0, got {getattr(self, name)!r}")
 
@@ -314,8 +314,32 @@ def _interval_mean_weights(Ac, Bu, Cc, Dc, dt_s):
     return 0.5 * (W + W.T)
 
 
+def rk4_map(Ac, Bc, dt_s: float, substeps: int):
+    """The exact discrete map of ``substeps`` classical RK4 steps over ``dt_s`` with the input held.
+
+    For ``ẋ = A x + B u`` one RK4 step of size h is ``x ← T(hA) x + h S(hA) B u`` with
+    ``T(Z) = I + Z + Z²/2 + Z³/6 + Z⁴/24`` and ``S(Z) = I + Z/2 + Z²/6 + Z³/24``: the env's own
+    discretisation (the ZOH of ``control.c2d`` differs from it by RK4's error, ~1 % per step in
+    the fast damper mode at the default 1.25 ms).
+    """
+    Ac, Bc = np.asarray(Ac, float), np.asarray(Bc, float)
+    n = Ac.shape[0]
+    h = dt_s / substeps
+    Z = h * Ac
+    I = np.eye(n)
+    Z2 = Z @ Z
+    Z3 = Z2 @ Z
+    T = I + Z + Z2 / 2 + Z3 / 6 + Z3 @ Z / 24
+    S = I + Z / 2 + Z2 / 6 + Z3 / 24
+    G = h * S @ Bc
+    Ad, Bd = np.eye(n), np.zeros_like(Bc)
+    for _ in range(substeps):
+        Ad, Bd = T @ Ad, T @ Bd + G
+    return Ad, Bd
+
+
 def lqr_design(q: QuarterParams, act: ActuatorParams, dt_s: float, weights: LQRWeights | None = None,
-               cost: str = "integral") -> LQRDesign:
+               cost: str = "integral", rk4_substeps: int | None = None) -> LQRDesign:
     """Full-state discrete LQR of one corner (``control.dlqr`` on the ZOH model at ``dt_s``).
 
     Coordinates ``x = [z_p − z_t, ż_p, z_s − z_t, ż_s]`` (plus the actuator force
@@ -341,18 +365,32 @@ def lqr_design(q: QuarterParams, act: ActuatorParams, dt_s: float, weights: LQRW
         samples; in the env (200 Hz, roughness) the integral form gives about half its
         body acceleration (see ``tests/test_baselines.py`` and the baselines report).
 
+    ``cost="reward"``
+        exactly the env's per-step cost (minus its reward, :mod:`hyperloop_env.tasks`):
+        the body acceleration is the mean over the step, ``(ż_s,k+1 − ż_s,k)/h``, and the
+        travel, the gap deviation and (physical mode) the lagged actuator force are taken
+        at the end of the step, ``x_k+1 = A x_k + B u_k``; all are linear in ``(x_k, u_k)``,
+        so the stage cost is exactly quadratic. With the env's own weights
+        (``LQRWeights(travel_weight=0.1, damper_weight=0)``) this LQR is the optimum of the
+        linear quarter env with ideal actuators (the LQ benchmark of ``docs/benchmarks.md``),
+        in particular with ``rk4_substeps`` = the env's substeps, so that ``A`` and ``B`` are
+        the env's own discrete dynamics (:func:`rk4_map`).
+
     Either way the stage cost is ``xᵀQx + 2xᵀNu + uᵀRu`` and the optimal cost from
     ``x0`` is ``x0ᵀ P x0``.
     """
-    if cost not in ("integral", "sampled"):
-        raise ValueError(f"lqr_design: cost must be 'integral' or 'sampled', got {cost!r}")
+    if cost not in ("integral", "sampled", "reward"):
+        raise ValueError(f"lqr_design: cost must be 'integral', 'sampled' or 'reward', got {cost!r}")
     w = weights or LQRWeights()
     Ac, Bc = _continuous_corner(q, act)
     nc = Ac.shape[0]
     scale = np.array([act.force_limit_N, act.damper_force_range_N])
     Bu = Bc[:, 1:] * scale
-    d = control.c2d(control.ss(Ac, Bu, np.eye(nc), np.zeros((nc, 2))), dt_s, method="zoh")
-    Ad, Bd = np.asarray(d.A), np.asarray(d.B)
+    if rk4_substeps:
+        Ad, Bd = rk4_map(Ac, Bu, dt_s, int(rk4_substeps))
+    else:
+        d = control.c2d(control.ss(Ac, Bu, np.eye(nc), np.zeros((nc, 2))), dt_s, method="zoh")
+        Ad, Bd = np.asarray(d.A), np.asarray(d.B)
     m_s = q.secondary_mass_kg
     A4 = np.asarray(quarter_state_space(q).A)
     c_acc = np.zeros(nc)
@@ -370,7 +408,26 @@ def lqr_design(q: QuarterParams, act: ActuatorParams, dt_s: float, weights: LQRW
     C = np.vstack([c_acc / w.acc_ref_m_s2, sx * c_travel, sh * c_gap])
     D = np.vstack([d_acc / w.acc_ref_m_s2, np.zeros(2), np.zeros(2)])
     r = np.diag([w.effort_weight, w.damper_weight])
-    if cost == "sampled":
+    if cost == "reward":
+        h = float(dt_s)
+        e3 = np.zeros(nc)
+        e3[3] = 1.0
+        I = np.eye(nc)
+        rows_x = [e3 @ (Ad - I) / h / w.acc_ref_m_s2, sx * c_travel @ Ad, sh * c_gap @ Ad]
+        rows_u = [e3 @ Bd / h / w.acc_ref_m_s2, sx * c_travel @ Bd, sh * c_gap @ Bd]
+        r = np.diag([w.effort_weight, w.damper_weight])
+        if nc == 5:  # physical: the env penalises the realised (lagged) force at the end of the step
+            e4 = np.zeros(nc)
+            e4[4] = np.sqrt(w.effort_weight) / scale[0]
+            rows_x.append(e4 @ Ad)
+            rows_u.append(e4 @ Bd)
+            r = np.diag([0.0, w.damper_weight])
+        Cn, Dn = np.vstack(rows_x), np.vstack(rows_u)
+        Q = Cn.T @ Cn
+        N = Cn.T @ Dn
+        R = Dn.T @ Dn + r
+        R = R + 1e-12 * np.trace(R) * np.eye(2)  # keeps R > 0 when the damper is free (damper_weight = 0)
+    elif cost == "sampled":
         Q = C.T @ C
         N = C.T @ D
         R = D.T @ D + r

@@ -348,3 +348,85 @@ def test_lqr_cost_forms_and_pod():
     assert c_int.riccati_cost(x0) == pytest.approx(c_int.riccati_cost(x0[0]))
     with pytest.raises(ValueError, match="cost"):
         make_controller("lqr", env, cost="h2")
+
+
+def test_lqr_reward_cost_is_exactly_the_envs_cost():
+    """cost="reward": the design's stage cost x_kᵀQx_k + 2x_kᵀNu_k + u_kᵀRu_k equals minus the env's reward.
+
+    On a flat stretch of track (step_1mm before the step arrives), the linear quarter with ideal
+    actuators is exactly linear and its RK4 step is exactly ``rk4_map``, so the two agree to
+    rounding. (Physical actuators saturate and the damper is projected: not an LQ problem.)
+    """
+    actuators = "ideal"
+    env = gym.make("hyperloop_env/QuarterSuspension-v0", linear=True, observe="state", actuators=actuators,
+                   scenario="step_1mm", sensor_noise=0.0)
+    ctrl = make_controller("lqr", env, cost="reward")
+    assert ctrl.options["travel_weight"] == 0.1 and ctrl.options["damper_weight"] == 0.0
+    env.reset(seed=0)
+    core = env.unwrapped.core
+    core.states[0, :4] = [1e-3, 0.02, -2e-3, 0.05]
+    n = ctrl.design.A.shape[0]
+    for k in range(15):  # the step is at 15 m: 100 ms at 150 m/s
+        x = core.states[0, :n].copy()  # track flat at 0: these are the design's relative coordinates
+        u = -ctrl.design.K @ x
+        assert np.all(np.abs(u) < 1.0)  # no clipping
+        _, r, *_ = env.step(u.astype(np.float32))
+        np.testing.assert_allclose(ctrl.design.stage_cost(x, u.astype(np.float32).astype(float)), -r, rtol=1e-6)
+
+
+def test_rk4_map_matches_the_compiled_linear_quarter():
+    """design.rk4_map is the env's discrete dynamics: one control step of the kernel from unit states."""
+    env = gym.make(QUARTER, linear=True, observe="state", actuators="ideal", scenario="step_1mm", sensor_noise=0.0)
+    env.reset(seed=0)
+    core = env.unwrapped.core
+    Ac, Bc = design._continuous_corner(core.quarter, core.actuators)
+    scale = np.array([core.actuators.force_limit_N, core.actuators.damper_force_range_N])
+    Ad, Bd = design.rk4_map(Ac, Bc[:, 1:] * scale, core.control_dt_s, core.substeps)
+    for j in range(4):
+        env.reset(seed=0)
+        x0 = np.zeros(4)
+        x0[j] = 1e-3
+        core.states[0, :4] = x0
+        env.step(np.zeros(2, np.float32))
+        np.testing.assert_allclose(core.states[0, :4], Ad @ x0, rtol=1e-9, atol=1e-15)
+    env.reset(seed=0)
+    env.step(np.array([0.5, 0.0], np.float32))
+    np.testing.assert_allclose(core.states[0, :4], Bd @ [0.5, 0.0], rtol=1e-9, atol=1e-15)
+
+
+def test_lq_benchmark_reference_is_the_unsaturated_optimum():
+    """agents.lq_benchmark: the LQR designed on the env's own cost beats every other linear law there
+    and never reaches the action bounds (so clipping cannot spoil its optimality)."""
+    from agents.lq_benchmark import LQ_ENV_ID, LQ_ENV_KWARGS, run
+
+    res = run(None, seeds=2)
+    rows = res["rows"]
+    opt = rows["lqr (cost=reward, optimal)"]
+    assert opt["terminations"] == 0
+    assert opt["cost_per_step"] < rows["lqr (default baseline)"]["cost_per_step"] < rows["passive"]["cost_per_step"]
+    env = gym.make(LQ_ENV_ID, **LQ_ENV_KWARGS)
+    ctrl = make_controller("lqr", env, cost="reward")
+    obs, _ = env.reset(seed=1_000_000)
+    peak = 0.0
+    for k in range(1000):
+        a, _ = ctrl.predict(obs, episode_start=k == 0)
+        peak = max(peak, float(np.abs(a).max()))
+        obs, *_ = env.step(a)
+    assert peak < 0.9
+    # LQRs designed for other weights cost more on the env's cost (same seeds)
+    from hyperloop_env import evaluation
+
+    def cost(c):
+        recs = evaluation.rollout(c, LQ_ENV_ID, LQ_ENV_KWARGS, "roughness", [1_000_000, 1_000_001])
+        return np.mean([-np.mean(r.reward) for r in recs])
+
+    best = cost(ctrl)
+    for other in ({"travel_weight": 1.0}, {"gap_weight": 1.0}, {"effort_weight": 0.1}, {"damper_weight": 1e-3}):
+        assert cost(make_controller("lqr", env, cost="reward", **other)) > best, other
+
+
+def test_actuators_as_a_dict_of_fields():
+    env = gym.make(QUARTER, actuators={"mode": "ideal", "damper_force_range_N": 1e5})
+    assert env.unwrapped.core.actuators == ActuatorParams(mode="ideal", damper_force_range_N=1e5)
+    with pytest.raises(ValueError, match="unknown ActuatorParams field.*'force_N'"):
+        gym.make(QUARTER, actuators={"force_N": 3})

@@ -146,8 +146,15 @@ class SuspensionCore:
             if actuators not in ("ideal", "physical"):
                 raise ValueError(f"actuators must be 'ideal' or 'physical', got {actuators!r}")
             actuators = ActuatorParams(mode=actuators)
+        elif isinstance(actuators, dict):  # ActuatorParams fields (as a YAML config gives them)
+            fields = {f.name for f in dataclasses.fields(ActuatorParams)}
+            unknown = sorted(set(actuators) - fields)
+            if unknown:
+                raise ValueError(f"actuators: unknown ActuatorParams field(s) {unknown}; accepted: {sorted(fields)}")
+            actuators = ActuatorParams(**actuators)
         if not isinstance(actuators, ActuatorParams):
-            raise ValueError(f"actuators must be 'ideal', 'physical' or ActuatorParams, got {actuators!r}")
+            raise ValueError(f"actuators must be 'ideal', 'physical', ActuatorParams or a dict of its fields, "
+                             f"got {actuators!r}")
         if observe not in ("sensors", "state"):
             raise ValueError(f"observe must be 'sensors' or 'state', got {observe!r}")
         if linear and n_corners == 2:
@@ -261,8 +268,10 @@ class SuspensionCore:
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         if n_corners == 2:
             self._step_fn = tasks.pod_task_step_parallel if parallel else tasks.pod_task_step_serial
+            self._step_one = tasks.pod_task_step_serial  # one pod (resets): no thread launch
         else:
             self._step_fn = tasks.quarter_task_step_parallel if parallel else tasks.quarter_task_step_serial
+            self._step_one = tasks.quarter_task_step_serial
         self._bind_views()
 
     def _bind_views(self):
@@ -417,7 +426,7 @@ class SuspensionCore:
         self._seed_noise(i)
         self.steps[i] = 0
         self.velocity_estimate[i] = 0.0
-        self._step_fn(self.fb[i : i + 1], self.layout, self.grids[i : i + 1], 0.0, self.substeps)
+        self._step_one(self.fb[i : i + 1], self.layout, self.grids[i : i + 1], 0.0, self.substeps)
         self.hist[i, :, :] = self.hist[i, 0]  # the first (noisy) reading, in slot 0, fills the delay line
         self.obs[i] = self.hist[i, 0]
         self.steps[i] = 0

@@ -242,7 +242,7 @@ class PodEnv(_SuspensionEnv):
 
     | argument | default | meaning |
     |----------|---------|---------|
-    | actuators | "physical" | "physical", "ideal", or an ActuatorParams |
+    | actuators | "physical" | "physical", "ideal", an ActuatorParams, or a dict of its fields (e.g. from YAML) |
     | observe | "sensors" | "sensors" or "state" |
     | scenario | "roughness" | one of roughness, bump_5mm, step_1mm, white_noise_1mm, combined_sines |
     | speed_m_s | 150.0 | constant speed reference |
