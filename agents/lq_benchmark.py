@@ -3,8 +3,9 @@
 ``python -m agents.lq_benchmark --model runs/sac_linear_quarter/model.zip [--seeds 10] [--out FILE.json]``
 
 The problem: ``hyperloop_env/QuarterSuspension-v0`` with ``linear=True`` (eq. 10),
-``observe="state"`` and ideal actuators (no lag, no dissipativity constraint) whose
-bounds the optimal LQR never reaches (:data:`LQ_ENV_KWARGS`), on ``roughness``. Its per-step cost (minus the reward) is exactly quadratic
+``observe="state"`` and ideal actuators (no lag, no dissipativity constraint), with
+effort weights at which the optimal LQR never reaches the action bounds
+(:data:`LQ_ENV_KWARGS`), on ``roughness``. Its per-step cost (minus the reward) is exactly quadratic
 in the state and the action, and :class:`baselines.LQRController` with ``cost="reward"``
 minimises exactly that cost on the env's own discrete dynamics (RK4, ``rk4_map``): the
 optimum of the problem for a white disturbance, the reference SAC is held to (target:
@@ -22,11 +23,14 @@ import sys
 import numpy as np
 
 LQ_ENV_ID = "hyperloop_env/QuarterSuspension-v0"
-#: ideal actuators with a 10x wider damper range (200 kN): the optimal LQR then never saturates
-#: (with the default 20 kN its damper command sat at the +-1 bound 26 % of the time on roughness,
-#: so the clipped LQR was no longer the optimum, and SAC beat it by half)
-LQ_ENV_KWARGS = {"linear": True, "observe": "state",
-                 "actuators": {"mode": "ideal", "damper_force_range_N": 200_000.0}}
+#: ideal actuators, and effort and damper weights of 10 (instead of 0.01 and 0) so that the
+#: optimal LQR never reaches the action bounds (largest command 0.85 over 10 seeds). With the
+#: default weights the free damper's optimal command sat at its bound 26 % of the time, the
+#: clipped LQR was no longer the optimum, and SAC beat it by half; a 10x wider damper range
+#: instead keeps the weights but shrinks the optimal actions to ~0.05, below SAC's
+#: exploration noise (it had not learnt them after 30k steps).
+LQ_ENV_KWARGS = {"linear": True, "observe": "state", "actuators": "ideal", "effort_weight": 10.0,
+                 "damper_weight": 10.0}
 
 
 def run(model_path: str | None, seeds: int = 10, scenario: str = "roughness") -> dict:

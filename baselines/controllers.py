@@ -683,7 +683,7 @@ class LQRController(LinearController):
         if cost not in ("integral", "sampled", "reward"):
             raise ValueError(f"lqr: cost must be 'integral', 'sampled' or 'reward', got {cost!r}")
         if cost == "reward":  # the env's own cost, weights included: the optimum of the LQ problem
-            defaults.update(travel_weight=t.travel_weight, damper_weight=0.0)
+            defaults.update(travel_weight=t.travel_weight, damper_weight=t.damper_weight)
             defaults.update(weights)
         elif defaults["effort_weight"] <= 0 or defaults["damper_weight"] <= 0:
             # the env allows effort_weight = 0; R needs a positive weight

@@ -371,7 +371,7 @@ def lqr_design(q: QuarterParams, act: ActuatorParams, dt_s: float, weights: LQRW
         travel, the gap deviation and (physical mode) the lagged actuator force are taken
         at the end of the step, ``x_k+1 = A x_k + B u_k``; all are linear in ``(x_k, u_k)``,
         so the stage cost is exactly quadratic. With the env's own weights
-        (``LQRWeights(travel_weight=0.1, damper_weight=0)``) this LQR is the optimum of the
+        (``LQRWeights(travel_weight=0.1, damper_weight=<the env's, 0 by default>)``) this LQR is the optimum of the
         linear quarter env with ideal actuators (the LQ benchmark of ``docs/benchmarks.md``),
         in particular with ``rk4_substeps`` = the env's substeps, so that ``A`` and ``B`` are
         the env's own discrete dynamics (:func:`rk4_map`).

@@ -8,9 +8,10 @@ those pieces would cost more than the physics itself.
 
 Reward (per step)
 -----------------
-``r = −(ā/a_ref)² − w_u ⟨(F_a/F_max)²⟩ − w_x ⟨(Δ/Δ_max)²⟩ − w_h ⟨((h−h0)/(h0−h_min))²⟩``
+``r = −(ā/a_ref)² − w_u ⟨(F_a/F_max)²⟩ − w_x ⟨(Δ/Δ_max)²⟩ − w_h ⟨((h−h0)/(h0−h_min))²⟩ − w_d ⟨a_d²⟩``
 with ``ā²`` the mean over corners of the squared body acceleration (raw, or ISO 2631
-Wk-weighted when ``weighting="wk"``), Δ the suspension travel and h the air gap.
+Wk-weighted when ``weighting="wk"``), Δ the suspension travel, h the air gap and a_d
+the damper command in [-1, 1] (w_d = 0 by default: the damper is free, as in the paper).
 
 Termination codes: 0 running, 1 contact (gap ≤ h_min), 2 suspension travel limit,
 3 non-finite state; −1 means the action was not finite (nothing was advanced).
@@ -42,11 +43,12 @@ from .physics import (
 )
 
 # task parameter layout
-T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS, T_NOISY, T_VEL_DECAY = range(10)
-N_TASK = 10
+(T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS, T_NOISY, T_VEL_DECAY,
+ T_W_DAMPER) = range(11)
+N_TASK = 11
 
 TERMINATION_REASONS = {0: None, 1: "contact", 2: "travel_limit", 3: "non_finite", -1: "invalid_action"}
-REWARD_TERMS = ("comfort", "effort", "travel", "gap")
+REWARD_TERMS = ("comfort", "effort", "travel", "gap", "damper")
 
 SENSOR_CHANNELS_CORNER = (
     ("air_gap_deviation", "m"),
@@ -132,7 +134,7 @@ def _finite_row(a):
 
 
 @numba.njit(cache=True)
-def _reward_and_status(sig, p, task, n_c, row, lay, terms):
+def _reward_and_status(sig, p, task, n_c, row, lay, terms, act):
     """Reward terms (into ``terms``) and the termination code of one pod after a step."""
     use_wk = task[T_USE_WK] != 0.0
     if use_wk:  # the Wk filter's sections and per-corner state live in the row
@@ -167,7 +169,12 @@ def _reward_and_status(sig, p, task, n_c, row, lay, terms):
     terms[1] = -task[T_W_EFFORT] * eff / n_c
     terms[2] = -task[T_W_TRAVEL] * trav / n_c
     terms[3] = -task[T_W_GAP] * gapd / n_c
-    return terms[0] + terms[1] + terms[2] + terms[3], status
+    damp = 0.0
+    for c in range(n_c):
+        ad = min(max(act[2 * c + 1], -1.0), 1.0)
+        damp += ad * ad
+    terms[4] = -task[T_W_DAMPER] * damp / n_c  # -0.0 at the default weight 0: r is unchanged bit for bit
+    return terms[0] + terms[1] + terms[2] + terms[3] + terms[4], status
 
 
 @numba.njit(cache=True)
@@ -326,7 +333,7 @@ BLOCKS = ("state", "a", "b", "sig", "raw", "reward", "terms", "x0", "dx", "act",
 def make_layout(n_corners: int, n_state: int, n_sig: int, n_obs: int, n_sec: int, delay_steps: int,
                 n_features: int, state_obs: bool = False) -> np.ndarray:
     """Column offsets of the blocks of ``BLOCKS`` in a row of the packed buffer, then its width and the sizes."""
-    sizes = {"state": n_state, "sig": n_sig, "raw": n_obs, "terms": 4, "act": 2 * n_corners, "params": N_PARAMS_,
+    sizes = {"state": n_state, "sig": n_sig, "raw": n_obs, "terms": len(REWARD_TERMS), "act": 2 * n_corners, "params": N_PARAMS_,
              "feats": 4 * n_features, "task": N_TASK, "sos": 6 * n_sec, "wk": 2 * n_sec * n_corners,
              "nstd": n_obs, "key": 2, "est": n_corners, "hist": (delay_steps + 1) * n_obs, "obs": n_obs}
     offsets, o = [], 0
@@ -379,7 +386,7 @@ def _make_task_steps(parallel):
                 row[lay[L_REWARD]] = 0.0
                 _finish(row, lay, dt, 3.0)
                 continue
-            r, st = _reward_and_status(sig, p, task, 2, row, lay, row[T0:T0 + 4])
+            r, st = _reward_and_status(sig, p, task, 2, row, lay, row[T0:T0 + 5], act)
             row[lay[L_REWARD]] = r
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]
@@ -405,7 +412,7 @@ def _make_task_steps(parallel):
                 row[lay[L_REWARD]] = 0.0
                 _finish(row, lay, dt, 3.0)
                 continue
-            r, st = _reward_and_status(sig, p, task, 1, row, lay, row[T0:T0 + 4])
+            r, st = _reward_and_status(sig, p, task, 1, row, lay, row[T0:T0 + 5], act)
             row[lay[L_REWARD]] = r
             _finish(row, lay, dt, st)
             raw = row[R0:R0 + no]

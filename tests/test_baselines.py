@@ -350,7 +350,8 @@ def test_lqr_cost_forms_and_pod():
         make_controller("lqr", env, cost="h2")
 
 
-def test_lqr_reward_cost_is_exactly_the_envs_cost():
+@pytest.mark.parametrize("weights", [{}, {"effort_weight": 10.0, "damper_weight": 10.0}])
+def test_lqr_reward_cost_is_exactly_the_envs_cost(weights):
     """cost="reward": the design's stage cost x_kᵀQx_k + 2x_kᵀNu_k + u_kᵀRu_k equals minus the env's reward.
 
     On a flat stretch of track (step_1mm before the step arrives), the linear quarter with ideal
@@ -359,9 +360,10 @@ def test_lqr_reward_cost_is_exactly_the_envs_cost():
     """
     actuators = "ideal"
     env = gym.make("hyperloop_env/QuarterSuspension-v0", linear=True, observe="state", actuators=actuators,
-                   scenario="step_1mm", sensor_noise=0.0)
+                   scenario="step_1mm", sensor_noise=0.0, **weights)
     ctrl = make_controller("lqr", env, cost="reward")
-    assert ctrl.options["travel_weight"] == 0.1 and ctrl.options["damper_weight"] == 0.0
+    assert ctrl.options["travel_weight"] == 0.1  # the env's weights
+    assert ctrl.options["damper_weight"] == weights.get("damper_weight", 0.0)
     env.reset(seed=0)
     core = env.unwrapped.core
     core.states[0, :4] = [1e-3, 0.02, -2e-3, 0.05]
@@ -412,7 +414,7 @@ def test_lq_benchmark_reference_is_the_unsaturated_optimum():
         a, _ = ctrl.predict(obs, episode_start=k == 0)
         peak = max(peak, float(np.abs(a).max()))
         obs, *_ = env.step(a)
-    assert peak < 0.9
+    assert peak < 0.95
     # LQRs designed for other weights cost more on the env's cost (same seeds)
     from hyperloop_env import evaluation
 
@@ -420,9 +422,14 @@ def test_lq_benchmark_reference_is_the_unsaturated_optimum():
         recs = evaluation.rollout(c, LQ_ENV_ID, LQ_ENV_KWARGS, "roughness", [1_000_000, 1_000_001])
         return np.mean([-np.mean(r.reward) for r in recs])
 
+    # (LQR is the optimum for a white disturbance; the roughness slope is white only within its band,
+    # so a design for nearby weights can tie on given seeds: none may win by more than 0.1 %)
     best = cost(ctrl)
-    for other in ({"travel_weight": 1.0}, {"gap_weight": 1.0}, {"effort_weight": 0.1}, {"damper_weight": 1e-3}):
-        assert cost(make_controller("lqr", env, cost="reward", **other)) > best, other
+    others = {}
+    for other in ({"travel_weight": 1.0}, {"gap_weight": 1.0}, {"effort_weight": 1.0}, {"damper_weight": 1.0}):
+        others[str(other)] = c = cost(make_controller("lqr", env, cost="reward", **other))
+        assert c > best * (1 - 1e-3), other
+    assert max(others.values()) > 1.01 * best
 
 
 def test_actuators_as_a_dict_of_fields():

@@ -449,7 +449,7 @@ def test_scenarios_run_and_info_is_complete(env_id, scenario):
         for key in PER_CORNER_KEYS:
             assert np.shape(info[key]) == (n_c,), key
             assert np.all(np.isfinite(info[key])), key
-        assert set(info["reward_terms"]) == {"comfort", "effort", "travel", "gap"}
+        assert set(info["reward_terms"]) == {"comfort", "effort", "travel", "gap", "damper"}
         assert sum(info["reward_terms"].values()) == pytest.approx(reward, rel=1e-12, abs=1e-15)
         assert info["time_s"] == pytest.approx((k + 1) * DT)
         assert info["speed_m_s"] == pytest.approx(150.0, rel=1e-3)
@@ -880,3 +880,17 @@ def test_state_observations_have_no_estimates():
     env = gym.make(POD, observe="state")
     assert env.observation_space.shape == (13,)
     assert not any("estimate" in n for n, _ in env.unwrapped.observation_labels)
+
+
+def test_damper_weight_penalises_the_damper_command():
+    a = np.array([0.0, 0.5], np.float32)
+    free, paid = gym.make(QUARTER, sensor_noise=0.0), gym.make(QUARTER, sensor_noise=0.0, damper_weight=2.0)
+    free.reset(seed=0)
+    paid.reset(seed=0)
+    _, r0, *_, i0 = free.step(a)
+    _, r1, *_, i1 = paid.step(a)
+    assert i0["reward_terms"]["damper"] == 0.0
+    assert i1["reward_terms"]["damper"] == pytest.approx(-2.0 * 0.25)
+    assert r1 == pytest.approx(r0 - 0.5)
+    with pytest.raises(ValueError, match="damper_weight"):
+        gym.make(QUARTER, damper_weight=-1.0)

@@ -10,14 +10,14 @@ hyperloop_env/HyperloopPod-v0:
     scenario: roughness
   # Budget: `python train.py` (no args) must finish in ~15 min on 2 CPU cores, benchmark included.
   # Measured here (2-core VM, torch 2.13 CPU, 1 torch thread, VecNormalize, this config):
-  #   net [128, 128], batch 256, train_freq 1, gradient_steps 1: 141 env-steps/s on an idle machine
-  #   (one gradient step per env step); 87 env-steps/s over a whole 90k-step run while other jobs shared the cores.
-  #   For comparison (idle): [64, 64] 172/s; [256, 256] 73/s; [256, 256] with n_envs 4: 297 env-steps/s
-  #   (74 grad-steps/s); 2 torch threads: 35/s (OpenMP spinning; hence train.py --threads 1).
-  # 80k steps: ~570 s of training at 141/s, plus ~30 s for startup, the in-training evaluations, checkpoints and
-  # the final benchmark (6 controllers x 5 scenarios x 5 seeds: ~15 s) -> ~10 min idle, ~16 min when contended.
-  # Learning curve of this config (seed 0, Wk RMS on 2 held-out roughness seeds): 2.02 (10k), 1.45 (30k),
-  # 1.28 (50k), 1.13 (70k) m/s^2; passive 2.25, lead_pd 1.56, lqr (full state) 0.89 on the benchmark seeds.
+  #   net [128, 128], batch 256, train_freq 1, gradient_steps 1: 103-141 env-steps/s (one gradient step per
+  #   env step; the low end with a second job on the machine). For comparison (idle): [64, 64] 172/s;
+  #   [256, 256] 73/s; [256, 256] with n_envs 4: 297 env-steps/s (74 grad-steps/s); 2 torch threads: 35/s
+  #   (OpenMP spinning; hence train.py --threads 1).
+  # 80k steps: 779 s of training plus ~40 s for startup, evaluations, checkpoints and the final benchmark.
+  # Learning curve of this config (seed 0, Wk RMS on the 2 in-training evaluation seeds): 1.86 (10k), 1.40 (30k),
+  # 1.15 (50k), 1.14 (70k) m/s^2; final benchmark (5 seeds) 1.10 against lead_pd 1.41 and lqr (full state) 0.89.
+  # What else was tried: docs/benchmarks.md.
   n_timesteps: 80000
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"

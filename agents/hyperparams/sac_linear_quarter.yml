@@ -1,5 +1,6 @@
 # SAC on the LQ problem of issue 5: the linear quarter suspension (eq. 10), full-state
-# observations, ideal actuators (no lag, no dissipativity constraint, bounds the LQR never reaches), roughness.
+# observations, ideal actuators (no lag, no dissipativity constraint), roughness; effort weights that keep the
+# optimum inside the action bounds.
 # There the discrete LQR of baselines/design.py (same weights as the env's reward) is the
 # optimum, so SAC's cost (minus its return) can be compared with LQR's:
 #   python train.py --env hyperloop_env/QuarterSuspension-v0 --config agents/hyperparams/sac_linear_quarter.yml \
@@ -9,7 +10,9 @@ hyperloop_env/QuarterSuspension-v0:
   env_kwargs:
     linear: true
     observe: state
-    actuators: {mode: ideal, damper_force_range_N: 200000.0}  # wide enough that the optimal LQR never saturates
+    actuators: ideal
+    effort_weight: 10.0  # with these two weights the optimal LQR never reaches the action bounds
+    damper_weight: 10.0  # (agents/lq_benchmark.py, LQ_ENV_KWARGS)
     scenario: roughness
   n_timesteps: 60000
   policy: MlpPolicy

@@ -36,13 +36,14 @@ class TaskConfig:
     travel_limit_m: float = 0.04
     min_gap_m: float = 0.005
     weighting: str = "none"  # "none" or "wk"
+    damper_weight: float = 0.0  # on the damper command, (a_damp)²; 0: the damper is free, as in the paper
 
     def __post_init__(self):
         for name in ("acc_ref_m_s2", "travel_limit_m", "min_gap_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-        for name in ("effort_weight", "travel_weight", "gap_weight"):
+        for name in ("effort_weight", "travel_weight", "gap_weight", "damper_weight"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -234,6 +235,7 @@ class SuspensionCore:
         t[tasks.T_W_EFFORT] = self.task.effort_weight
         t[tasks.T_W_TRAVEL] = self.task.travel_weight
         t[tasks.T_W_GAP] = self.task.gap_weight
+        t[tasks.T_W_DAMPER] = self.task.damper_weight
         t[tasks.T_TRAVEL_LIMIT] = self.task.travel_limit_m
         t[tasks.T_MIN_GAP] = self.task.min_gap_m
         t[tasks.T_STATE_OBS] = 1.0 if state_obs else 0.0
@@ -303,7 +305,7 @@ class SuspensionCore:
         self.sig = cols(tasks.L_SIG, ph.n_signals(self.n_corners))
         self.raw = cols(tasks.L_RAW, no)
         self.reward = cols(tasks.L_REWARD)
-        self.terms = cols(tasks.L_TERMS, 4)
+        self.terms = cols(tasks.L_TERMS, len(tasks.REWARD_TERMS))
         self.x0s = cols(tasks.L_X0)
         self.dxs = cols(tasks.L_DX)
         self.actions = cols(tasks.L_ACT, self.n_act)

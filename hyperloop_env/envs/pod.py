@@ -21,7 +21,7 @@ OBS_BOUND = np.float32(1e9)
 COMMON_KWARGS = (
     "actuators", "observe", "scenario", "speed_m_s", "speed_profile", "control_dt_s", "substeps", "episode_s",
     "roughness_A_m", "roughness_form", "domain_randomization", "sensor_noise", "sensor_delay_steps",
-    "reward_weighting", "acc_ref_m_s2", "effort_weight", "travel_weight", "gap_weight", "travel_limit_m",
+    "reward_weighting", "acc_ref_m_s2", "effort_weight", "travel_weight", "gap_weight", "damper_weight", "travel_limit_m",
     "min_gap_m", "render_mode",
 )
 
@@ -37,6 +37,7 @@ def split_kwargs(kwargs: dict, n_corners: int) -> tuple[dict, TaskConfig]:
     task = TaskConfig(
         acc_ref_m_s2=kw.pop("acc_ref_m_s2", 1.0),
         effort_weight=kw.pop("effort_weight", 0.01),
+        damper_weight=kw.pop("damper_weight", 0.0),
         travel_weight=kw.pop("travel_weight", 0.1),
         gap_weight=kw.pop("gap_weight", 0.1),
         travel_limit_m=kw.pop("travel_limit_m", 0.04),
@@ -72,12 +73,12 @@ def build_info(sig: np.ndarray, n_corners: int, time_s, terms: np.ndarray, statu
     n = len(_INFO_KEYS) * n_corners
     info = dict(zip(_INFO_NAMES, s[:n].reshape(len(_INFO_KEYS), n_corners)))  # rows are views of the copy
     pitch, speed, pos = s[n:].tolist()
-    t0, t1, t2, t3 = terms.tolist()
+    t0, t1, t2, t3, t4 = terms.tolist()
     info["pitch_rad"] = pitch
     info["speed_m_s"] = speed
     info["position_m"] = pos
     info["time_s"] = float(time_s)
-    info["reward_terms"] = {"comfort": t0, "effort": t1, "travel": t2, "gap": t3}
+    info["reward_terms"] = {"comfort": t0, "effort": t1, "travel": t2, "gap": t3, "damper": t4}
     info["termination"] = tasks.TERMINATION_REASONS[int(status)]
     return info
 
@@ -220,10 +221,11 @@ class PodEnv(_SuspensionEnv):
     ``env.unwrapped.observation_labels`` lists (name, unit) for each index.
 
     ## Rewards
-    ``r = −(ā/a_ref)² − w_u⟨(F_a/F_max)²⟩ − w_x⟨(Δ/Δ_max)²⟩ − w_h⟨((h−h0)/(h0−h_min))²⟩``,
+    ``r = −(ā/a_ref)² − w_u⟨(F_a/F_max)²⟩ − w_x⟨(Δ/Δ_max)²⟩ − w_h⟨((h−h0)/(h0−h_min))²⟩ − w_d⟨a_d²⟩``,
     averages over the corners; ā is the body acceleration (``reward_weighting="none"``)
     or its ISO 2631-1 Wk-weighted value (``"wk"``). Defaults a_ref = 1 m/s²,
-    w_u = 0.01, w_x = 0.1, w_h = 0.1. The four terms are in ``info["reward_terms"]``.
+    w_u = 0.01, w_x = 0.1, w_h = 0.1, w_d = 0 (a_d: the damper command; free by default, as in
+    the paper). The five terms are in ``info["reward_terms"]``.
 
     ## Starting State
     Static equilibrium (all perturbations zero) at V = V_ref(0); the random roughness
@@ -254,7 +256,7 @@ class PodEnv(_SuspensionEnv):
     | sensor_noise | 1.0 | scale on the noise stds above, or an array of stds; 0 = exact |
     | sensor_delay_steps | 0 | sensor delay in control steps |
     | reward_weighting | "none" | "none" or "wk" (ISO 2631-1) |
-    | acc_ref_m_s2, effort_weight, travel_weight, gap_weight | 1, 0.01, 0.1, 0.1 | reward |
+    | acc_ref_m_s2, effort_weight, travel_weight, gap_weight, damper_weight | 1, 0.01, 0.1, 0.1, 0 | reward |
     | travel_limit_m, min_gap_m | 0.04, 0.005 | episode-end limits |
     | vehicle | VehicleParams() | physical parameters |
     | render_mode | None | "rgb_array" |
