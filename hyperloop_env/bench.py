@@ -128,10 +128,19 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 
 
 def bench_memory(n_envs=1024):
-    """Peak resident memory [MB] of a fresh process running the vector env (compiled kernels cached)."""
+    """Peak resident memory [MB] of fresh processes running the vector env (compiled kernels cached).
+
+    Measured in two processes after a warm-up one: on this machine a process now and then
+    peaks ~70 MB higher (about what an in-process numba compilation costs), so both are
+    reported; the second is the steady-state figure.
+    """
     subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=4)], check=True, capture_output=True)  # warm cache
-    r = subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=n_envs)], check=True, capture_output=True, text=True)
-    return {"pod_vector_env_peak_rss_mb": float(r.stdout.strip().splitlines()[-1])}
+    out = []
+    for _ in range(2):
+        r = subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=n_envs)], check=True, capture_output=True,
+                           text=True)
+        out.append(float(r.stdout.strip().splitlines()[-1]))
+    return {"pod_vector_env_peak_rss_mb_first": out[0], "pod_vector_env_peak_rss_mb": out[1]}
 
 
 def main(argv=None):
@@ -161,7 +170,8 @@ def main(argv=None):
         if k.endswith("_mb"):
             continue
         print(f"| {k} | {v:,.0f} |")
-    print(f"| pod vector env peak RSS at {args.n_envs} envs (target < 200 MB) | {res['pod_vector_env_peak_rss_mb']:.0f} MB |")
+    print(f"| pod vector env peak RSS at {args.n_envs} envs (target < 200 MB), two fresh processes | "
+          f"{res['pod_vector_env_peak_rss_mb_first']:.0f} MB, {res['pod_vector_env_peak_rss_mb']:.0f} MB |")
     print()
     print("| ratio (same run) | value |")
     print("|---|---|")
