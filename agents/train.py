@@ -604,7 +604,8 @@ def _eval_only(args, parser) -> int:
                              hyperparams=hp, torch_threads=args.threads)
     except (FileNotFoundError, ValueError, OSError) as e:
         raise CLIError(f"--eval-only: {e}") from None
-    out = Path(args.out) / args.name if args.name else files["run_dir"] / f"eval_{model_path.stem}"
+    # under --out (runs/), never beside the model: the shipped one lives in the package
+    out = Path(args.out) / (args.name or f"eval_{files['run_dir'].name}_{model_path.stem}")
     seeds = args.eval_seeds or cfg.seed_list(hp["benchmark_seeds"])
     scenarios = args.scenarios or hp["benchmark_scenarios"]
     result = run_final_benchmark(algo + ("_residual" if hp["residual"] else ""), policy, env_id, hp, seeds,

@@ -1,7 +1,7 @@
 # Resolved sac hyperparameters of this run (defaults + --config + flags).
-# Reuse with: python train.py --algo sac --env hyperloop_env/HyperloopPod-v0 --config runs/sac_HyperloopPod_0/config.yml
+# Reuse with: python train.py --algo sac --env hyperloop_env/HyperloopPod-v0 --config runs/sac_HyperloopPod_0_200k/config.yml
 hyperloop_env/HyperloopPod-v0:
-  n_timesteps: 80000
+  n_timesteps: 200000
   policy: MlpPolicy
   n_envs: 1
   normalize: '{''norm_obs'': True, ''norm_reward'': True}'
