@@ -320,7 +320,7 @@ def test_quarter_rk4_matches_solve_ivp(act):
     ref = np.diff(np.concatenate([[0.0], sol.y[3]])) / DT
     peak = np.abs(ref).max()
     assert peak > 1.0  # m/s^2: the bump really excites the body
-    assert np.abs(acc - ref).max() < 1e-2 * peak  # measured ~1.2e-4
+    assert np.abs(acc - ref).max() < 1e-2 * peak  # measured 2.3e-5
 
 
 @pytest.mark.parametrize("act", [IDEAL, PHYSICAL], ids=["ideal", "physical"])
@@ -346,7 +346,7 @@ def test_pod_rk4_matches_solve_ivp(act):
     ref = np.diff(np.vstack([np.zeros((1, 3)), vel]), axis=0) / DT
     peak = np.abs(ref).max(axis=0)
     assert np.all(peak > 1.0)
-    assert np.all(np.abs(acc - ref).max(axis=0) < 1e-2 * peak)  # measured ~5e-4
+    assert np.all(np.abs(acc - ref).max(axis=0) < 1e-2 * peak)  # measured 9.3e-5 (front), 7.5e-5 (rear)
     # pitch stays below the paper's 0.04 deg (section 4, Fig. 20, passive)
     assert np.degrees(np.abs(sol.y[4]).max()) < 0.04
 
