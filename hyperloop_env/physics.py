@@ -258,7 +258,7 @@ def _make_models(track_elevation_at):
     features) and with :func:`~hyperloop_env.track.grid_elevation_at` (grid only), which
     the steppers use when a track has no features (roughness, white noise). The mere
     presence of the feature code (a branch with ``sin`` calls) in the RK4 loop cost
-    ~40 % of a pod-step, even when never taken (``python -m hyperloop_env.bench``).
+    about half of a pod-step, even when never taken (2.2 -> 0.95 µs serial, side by side).
     One source, two compilations: still one copy of the equations.
     """
 
