@@ -269,15 +269,8 @@ def _check_train_args(train_args: list[str], algos: list[str]):
     tp.error = error
     for algo in algos:
         a = tp.parse_args([*train_args, "--algo", algo, "--seed", "0"])
-        overrides = {}
-        if a.timesteps:
-            overrides["n_timesteps"] = int(a.timesteps)
-        if a.n_envs:
-            overrides["n_envs"] = int(a.n_envs)
-        if a.residual:
-            overrides["residual"] = True
         try:
-            cfg.load_hyperparams(algo, a.env, a.config, overrides)
+            cfg.load_hyperparams(algo, a.env, a.config, train.cli_overrides(a))
         except (ValueError, FileNotFoundError) as e:
             raise CLIError(f"{algo} config: {e}") from None
 

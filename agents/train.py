@@ -147,6 +147,18 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------- env
 
 
+def cli_overrides(args) -> dict:
+    """The hyperparameters that ``--timesteps``, ``--n-envs`` and ``--residual`` set (shared with agents.sweep)."""
+    overrides = {}
+    if args.timesteps:
+        overrides["n_timesteps"] = int(args.timesteps)
+    if args.n_envs:
+        overrides["n_envs"] = int(args.n_envs)
+    if args.residual:
+        overrides["residual"] = True
+    return overrides
+
+
 def resolve_env_id(env_id: str | None) -> str:
     """A registered env id (``HyperloopPod-v0`` is accepted for ``hyperloop_env/HyperloopPod-v0``)."""
     import gymnasium as gym
@@ -636,15 +648,8 @@ def _train(args, parser) -> int:
     else:
         algo = args.algo or "sac"
         env_id = resolve_env_id(args.env)
-        overrides = {}
-        if args.timesteps:
-            overrides["n_timesteps"] = int(args.timesteps)
-        if args.n_envs:
-            overrides["n_envs"] = int(args.n_envs)
-        if args.residual:
-            overrides["residual"] = True
         try:
-            hp = cfg.load_hyperparams(algo, env_id, args.config, overrides)
+            hp = cfg.load_hyperparams(algo, env_id, args.config, cli_overrides(args))
         except FileNotFoundError as e:
             raise CLIError(str(e)) from None
         except ValueError as e:

@@ -679,13 +679,12 @@ class LQRController(LinearController):
         unknown = sorted(set(weights) - set(defaults))
         if unknown:
             raise ValueError(f"lqr: unknown option(s) {unknown}; accepted: {sorted(defaults)}")
-        defaults.update(weights)
         if cost not in ("integral", "sampled", "reward"):
             raise ValueError(f"lqr: cost must be 'integral', 'sampled' or 'reward', got {cost!r}")
         if cost == "reward":  # the env's own cost, weights included: the optimum of the LQ problem
             defaults.update(travel_weight=t.travel_weight, damper_weight=t.damper_weight)
-            defaults.update(weights)
-        elif defaults["effort_weight"] <= 0 or defaults["damper_weight"] <= 0:
+        defaults.update(weights)
+        if cost != "reward" and (defaults["effort_weight"] <= 0 or defaults["damper_weight"] <= 0):
             # the env allows effort_weight = 0; R needs a positive weight
             defaults["effort_weight"] = defaults["effort_weight"] or 1e-4
             defaults["damper_weight"] = defaults["damper_weight"] or 1e-4

@@ -415,7 +415,6 @@ def lqr_design(q: QuarterParams, act: ActuatorParams, dt_s: float, weights: LQRW
         I = np.eye(nc)
         rows_x = [e3 @ (Ad - I) / h / w.acc_ref_m_s2, sx * c_travel @ Ad, sh * c_gap @ Ad]
         rows_u = [e3 @ Bd / h / w.acc_ref_m_s2, sx * c_travel @ Bd, sh * c_gap @ Bd]
-        r = np.diag([w.effort_weight, w.damper_weight])
         if nc == 5:  # physical: the env penalises the realised (lagged) force at the end of the step
             e4 = np.zeros(nc)
             e4[4] = np.sqrt(w.effort_weight) / scale[0]

@@ -421,9 +421,8 @@ class SuspensionCore:
             self.vref[i], self.dvref[i] = self._profile(0.0)
         if self.n_corners == 2:
             self.states[i, 1] = self.vref[i]
-        self.wk[i] = 0.0
-        self.steps[i] = 0
         # observation of the initial state: a zero-length step with a zero action computes the signals
+        # (and writes the first reading into delay slot 0; its reward and Wk filter update are discarded below)
         self.actions[i] = 0.0
         self._seed_noise(i)
         self.steps[i] = 0
