@@ -123,7 +123,9 @@ v.reset(seed=0)
 A = np.zeros(({n}, 4), dtype=np.float32)
 for _ in range(1200):
     v.step(A)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+from hyperloop_env import tasks
+compiled = sum(len(k.stats.cache_misses) for k in (tasks.pod_task_step_parallel, tasks.pod_task_step_serial))
+print(compiled, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 """
 
 
@@ -135,12 +137,16 @@ def bench_memory(n_envs=1024):
     reported; the second is the steady-state figure.
     """
     subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=4)], check=True, capture_output=True)  # warm cache
-    out = []
+    out, misses = [], []
     for _ in range(2):
         r = subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=n_envs)], check=True, capture_output=True,
                            text=True)
-        out.append(float(r.stdout.strip().splitlines()[-1]))
-    return {"pod_vector_env_peak_rss_mb_first": out[0], "pod_vector_env_peak_rss_mb": out[1]}
+        compiled, rss = r.stdout.strip().splitlines()[-1].split()
+        out.append(float(rss))
+        misses.append(int(compiled))
+    # a kernel compiled in the measuring process (a cache miss) costs ~60 MB of LLVM memory: say so
+    return {"pod_vector_env_peak_rss_mb_first": out[0], "pod_vector_env_peak_rss_mb": out[1],
+            "pod_vector_env_kernels_compiled_in_process": misses}
 
 
 def main(argv=None):
@@ -167,11 +173,12 @@ def main(argv=None):
     print("| measurement | steps/s |")
     print("|---|---|")
     for k, v in res.items():
-        if k.endswith("_mb"):
+        if k.endswith("_mb") or k.endswith("_first") or k.endswith("_in_process"):
             continue
         print(f"| {k} | {v:,.0f} |")
     print(f"| pod vector env peak RSS at {args.n_envs} envs (target < 200 MB), two fresh processes | "
-          f"{res['pod_vector_env_peak_rss_mb_first']:.0f} MB, {res['pod_vector_env_peak_rss_mb']:.0f} MB |")
+          f"{res['pod_vector_env_peak_rss_mb_first']:.0f} MB, {res['pod_vector_env_peak_rss_mb']:.0f} MB "
+          f"(kernels compiled in process: {res['pod_vector_env_kernels_compiled_in_process']}) |")
     print()
     print("| ratio (same run) | value |")
     print("|---|---|")

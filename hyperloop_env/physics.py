@@ -260,9 +260,15 @@ def _make_models(track_elevation_at):
     presence of the feature code (a branch with ``sin`` calls) in the RK4 loop cost
     about half of a pod-step, even when never taken (2.2 -> 0.95 µs serial, side by side).
     One source, two compilations: still one copy of the equations.
+
+    Not cached on disk (``cache=False``): numba keys a closure's cache entry on the
+    pickled closure cells, and a dispatcher pickles with a per-process UUID, so these
+    entries never matched in a new process and each process added files to
+    ``__pycache__``. The module-level callers (``_pod_advance``, the task steps) are
+    cached with these bodies compiled into them.
     """
 
-    @numba.njit(cache=True, inline="always", fastmath=_FM)
+    @numba.njit(inline="always", fastmath=_FM)
     def _quarter_rhs_s(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats):
         """Right-hand side of eq. 10 (with eq. 1a) for one quarter; ``y`` a 5-tuple.
 
@@ -276,7 +282,7 @@ def _make_models(track_elevation_at):
         return (y[1], fp / p[P_MP], y[3], fb / p[P_MS], dF), z_t, gap, Fd, drag
 
 
-    @numba.njit(cache=True, fastmath=_FM)
+    @numba.njit(fastmath=_FM)
     def _quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
         """Array form of :func:`_quarter_rhs_s` (for solve_ivp): dy, and f = [., ., F_damper, drag, gap]."""
         d, z_t, gap, Fd, drag = _quarter_rhs_s((y[0], y[1], y[2], y[3], y[4]), x_pos, V, F_cmd, u_d, p, grid, x0, dx,
@@ -287,7 +293,7 @@ def _make_models(track_elevation_at):
         return z_t
 
 
-    @numba.njit(cache=True, inline="always", fastmath=_FM)
+    @numba.njit(inline="always", fastmath=_FM)
     def _pod_rhs_s(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, e0):
         """Right-hand side of eq. 13 for one pod; ``y`` a 12-tuple, ``e0 = exp(−α h0)``.
 
@@ -333,7 +339,7 @@ def _make_models(track_elevation_at):
         return dy, P, drag, g0, g1, Fd0, Fd1
 
 
-    @numba.njit(cache=True, fastmath=_FM)
+    @numba.njit(fastmath=_FM)
     def _pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
         """Array form of :func:`_pod_rhs_s` (for solve_ivp and linearisation): dy, and per corner
         f = [F on primary, F on body, F_damper, drag, gap] (the first two of them not filled)."""
@@ -348,7 +354,7 @@ def _make_models(track_elevation_at):
         return P
 
 
-    @numba.njit(cache=True, fastmath=_FM)
+    @numba.njit(fastmath=_FM)
     def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
         """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold).
 
@@ -406,7 +412,7 @@ def _make_models(track_elevation_at):
         return xp
 
 
-    @numba.njit(cache=True, fastmath=_FM)
+    @numba.njit(fastmath=_FM)
     def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
         """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold on the commands).
 
