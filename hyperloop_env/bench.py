@@ -123,30 +123,40 @@ v.reset(seed=0)
 A = np.zeros(({n}, 4), dtype=np.float32)
 for _ in range(1200):
     v.step(A)
-from hyperloop_env import tasks
-compiled = sum(len(k.stats.cache_misses) for k in (tasks.pod_task_step_parallel, tasks.pod_task_step_serial))
-print(compiled, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+import gc
+from numba.core.registry import CPUDispatcher
+compiled = sum(max(len(d.overloads) - sum(d.stats.cache_hits.values()), 0) for d in gc.get_objects()
+               if isinstance(d, CPUDispatcher))  # overloads not loaded from the on-disk cache
+try:  # the split of the resident set now: anonymous (ours) vs file-backed (shared libraries, mostly LLVM)
+    st = dict(l.split(":", 1) for l in open("/proc/self/status").read().splitlines() if ":" in l)
+    split = "%d/%d" % (int(st["RssAnon"].split()[0]) // 1024, int(st["RssFile"].split()[0]) // 1024)
+except (OSError, KeyError, ValueError):
+    split = "n/a"
+print(compiled, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, split)
 """
 
 
 def bench_memory(n_envs=1024):
     """Peak resident memory [MB] of fresh processes running the vector env (compiled kernels cached).
 
-    Measured in two processes after a warm-up one: on this machine a process now and then
-    peaks ~70 MB higher (about what an in-process numba compilation costs), so both are
-    reported; the second is the steady-state figure.
+    Measured in two processes after a warm-up one, and both reported. About half of the
+    resident set is file-backed: pages of shared libraries, ~70 MB of them numba's LLVM,
+    mapped in even when every kernel loads from the cache. On this machine a process now
+    and then peaks ~70 MB higher; each process says how many kernels it compiled (an
+    in-process compilation costs about that much) and its anonymous/file-backed split.
     """
     subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=4)], check=True, capture_output=True)  # warm cache
-    out, misses = [], []
+    out, misses, splits = [], [], []
     for _ in range(2):
         r = subprocess.run([sys.executable, "-c", _RSS_SCRIPT.format(n=n_envs)], check=True, capture_output=True,
                            text=True)
-        compiled, rss = r.stdout.strip().splitlines()[-1].split()
+        compiled, rss, split = r.stdout.strip().splitlines()[-1].split()
         out.append(float(rss))
         misses.append(int(compiled))
+        splits.append(split)
     # a kernel compiled in the measuring process (a cache miss) costs ~60 MB of LLVM memory: say so
     return {"pod_vector_env_peak_rss_mb_first": out[0], "pod_vector_env_peak_rss_mb": out[1],
-            "pod_vector_env_kernels_compiled_in_process": misses}
+            "pod_vector_env_kernels_compiled_in_process": misses, "pod_vector_env_rss_anon_file_mb": splits}
 
 
 def main(argv=None):
@@ -173,12 +183,13 @@ def main(argv=None):
     print("| measurement | steps/s |")
     print("|---|---|")
     for k, v in res.items():
-        if k.endswith("_mb") or k.endswith("_first") or k.endswith("_in_process"):
+        if not isinstance(v, float) or k.endswith("_mb") or k.endswith("_first"):
             continue
         print(f"| {k} | {v:,.0f} |")
     print(f"| pod vector env peak RSS at {args.n_envs} envs (target < 200 MB), two fresh processes | "
           f"{res['pod_vector_env_peak_rss_mb_first']:.0f} MB, {res['pod_vector_env_peak_rss_mb']:.0f} MB "
-          f"(kernels compiled in process: {res['pod_vector_env_kernels_compiled_in_process']}) |")
+          f"(anonymous/file-backed at exit: {', '.join(res['pod_vector_env_rss_anon_file_mb'])} MB; kernels compiled "
+          f"in process: {res['pod_vector_env_kernels_compiled_in_process']}) |")
     print()
     print("| ratio (same run) | value |")
     print("|---|---|")

@@ -37,11 +37,39 @@ import os
 import numba
 import numpy as np
 
-if "NUMBA_THREADING_LAYER" not in os.environ:
-    # numba's OpenMP layer shares its thread pool with torch and silently raises torch's
-    # thread count, which slows SB3 training 3-4x on 2 cores; the workqueue layer does not
-    # (and measured faster for these kernels). Set NUMBA_THREADING_LAYER to override.
-    numba.config.THREADING_LAYER = "workqueue"
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    # OpenMP first. A parallel launch costs ~2 µs with it and ~140 µs with numba's workqueue
+    # layer, whose workers sleep between launches (measured side by side on the 2-core VM,
+    # a trivial prange kernel): at 1024 pods that was a sixth of a vector-env step, and at
+    # PPO's 64 pods most of it. Torch keeps its own thread count (torch.set_num_threads(1)
+    # before or after the first launch stays 1) and PPO/SAC training ran as fast as with
+    # workqueue (docs/model.md, Integrator). GNU OpenMP cannot be used in a process forked
+    # after it started: see _after_fork_in_child. NUMBA_THREADING_LAYER overrides this.
+    numba.config.THREADING_LAYER = "default"
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+#: False in a process forked after its parent launched GNU OpenMP threads: numba would abort
+#: the child at its first parallel launch ("fork() called from a process already using GNU
+#: OpenMP"), so the batched steppers fall back to their serial kernels there (same results).
+PARALLEL_OK = True
+
+
+def _after_fork_in_child():
+    global PARALLEL_OK
+    try:
+        from numba.np.ufunc import parallel as _par
+
+        if _par._is_initialized and numba.threading_layer() == "omp":
+            from numba.np.ufunc import omppool
+
+            if omppool.openmp_vendor == "GNU":
+                PARALLEL_OK = False
+    except Exception:  # pragma: no cover - numba internals moved: keep the parallel kernels
+        pass
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 
 from .params import ActuatorParams, QuarterParams, VehicleParams
 
@@ -595,7 +623,7 @@ def quarter_step(states, positions_m, speeds_m_s, actions, params, tracks, dt_s,
     sig = np.zeros((B, n_signals(1)))
     pos = np.ascontiguousarray(np.broadcast_to(positions_m, (B,)), dtype=float).copy()
     spd = np.ascontiguousarray(np.broadcast_to(speeds_m_s, (B,)), dtype=float)
-    fn = quarter_step_parallel if parallel else quarter_step_serial
+    fn = quarter_step_parallel if parallel and PARALLEL_OK else quarter_step_serial
     fn(states, pos, spd, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig)
     return states, pos, sig
 
@@ -618,7 +646,7 @@ def pod_step(states, vref_m_s, dvref_m_s2, actions, params, tracks, dt_s, subste
     sig = np.zeros((B, n_signals(2)))
     vr = np.ascontiguousarray(np.broadcast_to(vref_m_s, (B,)), dtype=float)
     dvr = np.ascontiguousarray(np.broadcast_to(dvref_m_s2, (B,)), dtype=float)
-    fn = pod_step_parallel if parallel else pod_step_serial
+    fn = pod_step_parallel if parallel and PARALLEL_OK else pod_step_serial
     fn(states, vr, dvr, actions, params, grids, x0s, dxs, feats, float(dt_s), int(substeps), sig)
     return states, sig
 

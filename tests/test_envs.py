@@ -754,6 +754,83 @@ def test_next_step_autoreset_info_describes_the_reset_pod():
     np.testing.assert_array_equal(info["time_s"], 0.0)
 
 
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_info_matches_the_single_env_info(env_id):
+    n_envs, n_steps = 2, 120  # through the autoreset at 100 steps
+    acts = _actions(env_id, n_steps, seed=3, n_envs=n_envs)
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
+                        autoreset_mode=AutoresetMode.SAME_STEP, **SHORT)
+    venv.reset(seed=4)
+    infos = [venv.step(acts[t])[4] for t in range(n_steps)]
+    for i in range(n_envs):
+        env = gym.make(env_id, **SHORT)
+        env.reset(seed=4 + i)
+        for t in range(n_steps):
+            _, _, te, tr, single = env.step(acts[t, i])
+            if te or tr:
+                vec = infos[t]["final_info"][i]
+            else:
+                vec = {k: ({kk: vv[i] for kk, vv in v.items()} if isinstance(v, dict) else v[i])
+                       for k, v in infos[t].items() if not k.startswith(("final", "_final"))}
+            assert set(vec) >= set(single), (t, set(single) - set(vec))
+            for k, v in single.items():
+                if isinstance(v, dict):
+                    assert {kk: float(vv) for kk, vv in vec[k].items()} == v, (k, t)
+                elif isinstance(v, np.ndarray):
+                    np.testing.assert_array_equal(vec[k], v, err_msg=f"{k} step {t}")
+                else:
+                    assert vec[k] == v, (k, t, vec[k], v)
+            if te or tr:
+                env.reset()
+
+
+def test_vector_step_returns_fresh_arrays():
+    """The arrays a step returns are its own: a later step does not overwrite them (they may be stored)."""
+    venv = gym.make_vec(POD, num_envs=3, vectorization_mode="vector_entry_point", **SHORT)
+    venv.reset(seed=0)
+    obs, rew, term, trunc, info = venv.step(np.full((3, 4), 0.5, dtype=np.float32))
+    kept = copy.deepcopy((obs, rew, term, trunc, info))
+    for _ in range(3):
+        venv.step(np.full((3, 4), -0.5, dtype=np.float32))
+    np.testing.assert_array_equal(obs, kept[0])
+    np.testing.assert_array_equal(rew, kept[1])
+    for k, v in info.items():
+        if isinstance(v, dict):
+            for kk in v:
+                np.testing.assert_array_equal(v[kk], kept[4][k][kk])
+        else:
+            np.testing.assert_array_equal(v, kept[4][k])
+    assert obs.dtype == np.float32 and rew.dtype == np.float64 and term.dtype == bool and trunc.dtype == bool
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+def test_vector_env_steps_in_a_child_forked_after_a_parallel_step():
+    """GNU OpenMP cannot run in a child forked after it started (numba aborts that child); the
+    batched steppers then use their serial kernels, with the same results."""
+    venv = gym.make_vec(POD, num_envs=4, vectorization_mode="vector_entry_point")
+    venv.reset(seed=2)
+    a = np.full((4, 4), 0.3, dtype=np.float32)
+    venv.step(a)  # starts the thread pool
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - runs in the child
+        try:
+            obs = venv.step(a)[0]
+            os.write(w, pickle.dumps((physics.PARALLEL_OK, obs)))
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        data = f.read()
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, status
+    parallel_ok, child_obs = pickle.loads(data)
+    np.testing.assert_array_equal(child_obs, venv.step(a)[0])
+    assert physics.PARALLEL_OK
+    if physics.numba.threading_layer() == "omp":
+        assert not parallel_ok
+
+
 def test_termination_reasons_are_documented():
     assert set(tasks.TERMINATION_REASONS.values()) >= {None, "contact", "travel_limit", "non_finite"}
 

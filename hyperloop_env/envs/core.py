@@ -450,10 +450,14 @@ class SuspensionCore:
                 return False
         elif (self.status[active] < 0).any():
             return False
+        self.update_speed_reference()
+        return True
+
+    def update_speed_reference(self):
+        """After a step: each pod's speed reference at its new time (speed profiles only)."""
         if self._profile is not None:
             for i in range(self.batch):
                 self.vref[i], self.dvref[i] = self._profile(float(self.time_s[i]))
-        return True
 
 
 def check_scenario(scenario):

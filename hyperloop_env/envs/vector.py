@@ -22,36 +22,49 @@ from gymnasium.vector.utils import batch_space
 from .. import physics as ph
 from .. import tasks
 from .core import SuspensionCore
-from .pod import OBS_BOUND, PodEnv, QuarterSuspensionEnv, split_kwargs
+from .pod import _GATHER, _INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv, split_kwargs
 
-_NC = ph.N_CSIG
 
 
 def build_vector_info(core: SuspensionCore) -> dict:
-    """Vector ``info``: the same keys as the single env, each with a leading batch axis."""
-    s = core.sig.copy()
+    """Vector ``info`` of ``core``'s pods now: the single env's keys, each with a leading batch axis."""
+    out, _, flags, _ = _gather(core, core.max_steps)
+    return _info(core, out, flags[0])
+
+
+def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
+    """The step's outputs of the pods ``idx`` (default all) as fresh arrays: (out, obs, flags, n_invalid).
+
+    ``out`` columns as in :func:`tasks.gather_outputs` (reward, terms, time, then the info signals
+    in the order of ``pod._GATHER``), ``obs`` float32 (B, n_obs), ``flags`` = (terminated,
+    truncated). With ``into=(out, obs, flags)`` the pods ``idx`` are written into those arrays.
+    """
+    B = core.batch
+    if into is None:
+        into = (np.empty((B, tasks.N_OUT_FIXED + _GATHER[core.n_corners].size)), np.empty((B, core.n_obs), np.float32),
+                np.empty((2, B), dtype=bool))
+    idx = np.arange(B) if idx is None else idx
+    bad = tasks.gather_outputs(core.fb, core.layout, _GATHER[core.n_corners], max_steps, idx, *into)
+    return (*into, bad)
+
+
+def _info(core: SuspensionCore, out: np.ndarray, terminated: np.ndarray) -> dict:
+    """``info`` as views of the step's fresh output block (nothing is copied; nothing later overwrites it)."""
     n = core.n_corners
-    c = s[:, : n * _NC].reshape(core.batch, n, _NC)
-    v = s[:, n * _NC :]
-    terms = core.terms.copy()
-    return {
-        "body_acc_m_s2": c[:, :, ph.S_BODY_ACC],
-        "primary_acc_m_s2": c[:, :, ph.S_PRIM_ACC],
-        "air_gap_m": c[:, :, ph.S_GAP],
-        "track_m": c[:, :, ph.S_TRACK],
-        "suspension_travel_m": c[:, :, ph.S_TRAVEL],
-        "actuator_force_N": c[:, :, ph.S_ACT],
-        "damper_force_N": c[:, :, ph.S_DAMP],
-        "actuator_power_W": c[:, :, ph.S_POWER],
-        "pitch_rad": v[:, 0],
-        "speed_m_s": v[:, 2],
-        "position_m": v[:, 3],
-        "time_s": core.time_s.copy(),
-        "reward_terms": {name: terms[:, k] for k, name in enumerate(tasks.REWARD_TERMS)},
-        "termination": np.array([tasks.TERMINATION_REASONS[int(x)] for x in core.status], dtype=object)
-        if core.status.any()
-        else np.full(core.batch, None, dtype=object),
-    }
+    o = tasks.N_OUT_FIXED
+    info = {name: out[:, o + k * n : o + (k + 1) * n] for k, name in enumerate(_INFO_NAMES)}
+    m = o + len(_INFO_NAMES) * n
+    info["pitch_rad"] = out[:, m]
+    info["speed_m_s"] = out[:, m + 1]
+    info["position_m"] = out[:, m + 2]
+    info["time_s"] = out[:, tasks.O_TIME]
+    info["reward_terms"] = {name: out[:, tasks.O_TERMS + k] for k, name in enumerate(tasks.REWARD_TERMS)}
+    term = np.full(core.batch, None, dtype=object)
+    if terminated.any():
+        for i in np.flatnonzero(terminated):
+            term[i] = tasks.TERMINATION_REASONS[int(core.status[i])]
+    info["termination"] = term
+    return info
 
 
 def _slice_info(info: dict, i: int) -> dict:
@@ -106,7 +119,8 @@ class _SuspensionVectorEnv(VectorEnv):
             self.core.reset_one(i, scenario=scenario, track=track)
         self._autoreset[:] = False
         self._needs_reset = False
-        return self.core.obs.astype(np.float32), build_vector_info(self.core)
+        out, obs, flags, _ = _gather(self.core, self.max_episode_steps)
+        return obs, _info(self.core, out, flags[0])
 
     def step(self, actions):
         if self._needs_reset:
@@ -118,27 +132,26 @@ class _SuspensionVectorEnv(VectorEnv):
             raise ValueError("actions must be finite numbers (NaN or inf found)")
         core = self.core
         core.actions[:] = a
-        mode = self.metadata["autoreset_mode"]
-        resetting = self._autoreset.copy() if mode == AutoresetMode.NEXT_STEP else None
-        if resetting is not None and resetting.any():
-            core.actions[resetting] = np.nan  # the kernel leaves these pods alone
-            core.step(active=~resetting)
-        else:
-            core.step()
-        obs = core.obs.astype(np.float32)
-        rewards = core.reward.copy()
-        terminated = core.status > 0
-        truncated = (core.elapsed >= self.max_episode_steps) & ~terminated
-        info = build_vector_info(core)
+        next_step = self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+        resetting = self._autoreset if next_step and self._autoreset.any() else None
         if resetting is not None:
-            if resetting.any():
-                for i in np.flatnonzero(resetting):
-                    core.reset_one(int(i))
-                    obs[i] = core.obs[i]
-                rewards[resetting] = 0.0
-                terminated[resetting] = False
-                truncated[resetting] = False
-                info = build_vector_info(core)  # the reset pods' info is that of their new episode
+            core.actions[resetting] = np.nan  # the kernel leaves these pods alone
+        (core._step_fn if ph.PARALLEL_OK else core._step_one)(*core._args)  # serial in a forked child (physics)
+        core.update_speed_reference()
+        out, obs, flags, _ = _gather(core, self.max_episode_steps)
+        terminated, truncated = flags
+        if resetting is not None:
+            idx = np.flatnonzero(resetting)
+            for i in idx:
+                core.reset_one(int(i))
+            # the reset pods' outputs are those of their new episode: first observation, reward 0, not done
+            _gather(core, self.max_episode_steps, into=(out, obs, flags), idx=idx)
+            out[idx, tasks.O_REWARD] = 0.0
+            terminated[idx] = False
+            truncated[idx] = False
+        info = _info(core, out, terminated)
+        rewards = out[:, tasks.O_REWARD]
+        if next_step:
             self._autoreset = terminated | truncated
         else:
             done = terminated | truncated
