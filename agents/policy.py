@@ -74,9 +74,10 @@ class TrainedPolicy:
         evaluator builds its env accordingly.
     torch_threads : int or None
         torch CPU threads for ``predict`` (None: leave torch alone). The evaluator's
-        vector env runs numba kernels whose OpenMP layer resets the thread count torch
-        shares with it; more than one thread for these small batches only costs
-        (OpenMP spinning), so the count is restored before each call.
+        vector env runs numba kernels on the OpenMP runtime torch shares; an earlier
+        numba/torch pair reset torch's thread count through it, and more than one thread
+        for these small batches only costs (OpenMP spinning), so the count is checked
+        and restored before each call.
     """
 
     def __init__(self, model, normalizer: ObsNormalizer | None = None, frame_stack: int = 1,

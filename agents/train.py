@@ -387,10 +387,12 @@ def _callbacks():
     class PinTorchThreads(BaseCallback):
         """Keeps torch at ``n`` CPU threads.
 
-        hyperloop_env's parallel (numba, OpenMP layer) kernels, which the native vector
-        env and the evaluator run, call ``omp_set_num_threads`` on the libgomp that torch
-        shares, which silently raises torch's thread count; on 2 cores that made SAC
-        3-4x slower (OpenMP barrier spinning), so the count is restored every step.
+        hyperloop_env's parallel kernels (numba's OpenMP layer, its default), which the
+        native vector env and the evaluator run, share torch's libgomp. In an earlier setup
+        they raised torch's thread count through ``omp_set_num_threads``, which made SAC 3-4x
+        slower on 2 cores (OpenMP barrier spinning). numba 0.68 with torch 2.13 keeps the
+        count (checked 2026-12-13), but the check costs nothing, so the count is restored
+        every step.
         """
 
         def __init__(self, n: int):

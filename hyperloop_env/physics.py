@@ -40,11 +40,12 @@ import numpy as np
 if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
     # OpenMP first. A parallel launch costs ~2 µs with it and ~140 µs with numba's workqueue
     # layer, whose workers sleep between launches (measured side by side on the 2-core VM,
-    # a trivial prange kernel): at 1024 pods that was a sixth of a vector-env step, and at
+    # a trivial prange kernel): at 1024 pods that was a ninth of a vector-env step, and at
     # PPO's 64 pods most of it. Torch keeps its own thread count (torch.set_num_threads(1)
-    # before or after the first launch stays 1) and PPO/SAC training ran as fast as with
-    # workqueue (docs/model.md, Integrator). GNU OpenMP cannot be used in a process forked
-    # after it started: see _after_fork_in_child. NUMBA_THREADING_LAYER overrides this.
+    # before or after the first launch stays 1); PPO trained faster than with workqueue and
+    # SAC within the run-to-run spread (docs/model.md, Integrator). GNU OpenMP cannot be used
+    # in a process forked after it started: see _after_fork_in_child. NUMBA_THREADING_LAYER
+    # overrides this.
     numba.config.THREADING_LAYER = "default"
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 

@@ -436,18 +436,18 @@ N_OUT_FIXED = 7
 
 
 @numba.njit(cache=True)
-def gather_outputs(fb, lay, sig_cols, max_steps, idx, out, obs32, flags):
+def gather_outputs(fb, lay, sig_cols, max_steps, idx, out, obs32, terminated, truncated):
     """A vector step's outputs for pods ``idx``, written into fresh arrays the env hands out as they are.
 
     ``out`` (B, N_OUT_FIXED + len(sig_cols)) float64, per pod: reward, the 5 reward terms, time,
     then the signal columns ``sig_cols`` (pod-major: each pod writes one short run; signal-major
     rows 8 kB apart made every store of a pod hit the same L1 set, 6x slower); ``obs32``
-    (B, n_obs) float32; ``flags`` (2, B) bool: terminated, truncated (elapsed >= max_steps,
-    not terminated). Returns how many of the pods carry an
-    invalid action (status −1). One compiled pass instead of a dozen numpy copies and
-    reductions over strided columns of ``fb`` (23 µs against ~70 µs at 1024 pods). Serial:
-    a parallel pass saved 8 µs under OpenMP but costs a ~140 µs launch under numba's
-    workqueue layer.
+    (B, n_obs) float32; ``terminated``, ``truncated`` (B,) bool (truncated: elapsed >=
+    max_steps, not terminated). Returns how many of the pods carry an invalid action
+    (status −1). One compiled pass instead of a dozen numpy copies and reductions over
+    strided columns of ``fb`` (23 µs against ~70 µs at 1024 pods). Serial, so that it is
+    fast under every threading layer: in parallel it saved ~8 µs under OpenMP, but under
+    numba's workqueue layer its launch alone costs ~140 µs.
     """
     no = lay[L_NOBS]
     r0, t0, tm, st0, el, g0, o0 = lay[L_REWARD], lay[L_TERMS], lay[L_TIME], lay[L_STATUS], lay[L_ELAPSED], \
@@ -467,8 +467,8 @@ def gather_outputs(fb, lay, sig_cols, max_steps, idx, out, obs32, flags):
             obs32[b, j] = row[o0 + j]
         st = row[st0]
         term = st > 0.0
-        flags[0, b] = term
-        flags[1, b] = (row[el] >= max_steps) and not term
+        terminated[b] = term
+        truncated[b] = (row[el] >= max_steps) and not term
         if st < 0.0:
             bad += 1
     return bad

@@ -754,53 +754,89 @@ def test_next_step_autoreset_info_describes_the_reset_pod():
     np.testing.assert_array_equal(info["time_s"], 0.0)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_vector_info_matches_the_single_env_info(env_id):
-    n_envs, n_steps = 2, 120  # through the autoreset at 100 steps
+def _assert_info_equal(vec, single, where):
+    assert set(vec) >= set(single), (where, set(single) - set(vec))
+    for k, v in single.items():
+        if isinstance(v, dict):
+            assert {kk: float(vv) for kk, vv in vec[k].items()} == v, (k, where)
+        elif isinstance(v, np.ndarray):
+            np.testing.assert_array_equal(vec[k], v, err_msg=f"{k} {where}")
+        else:
+            assert vec[k] == v, (k, where, vec[k], v)
+
+
+def _pod_info(info, i):
+    return {k: ({kk: vv[i] for kk, vv in v.items()} if isinstance(v, dict) else v[i])
+            for k, v in info.items() if not k.startswith(("final", "_final"))}
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("env_id, kwargs, push", [
+    (POD, {}, False),  # every pod truncated at 100 steps
+    (QUARTER, {"actuators": "ideal"}, True),  # pod 0 pushed to its travel limit: terminated every ~17 steps
+])
+def test_vector_info_matches_the_single_env_info(env_id, kwargs, push, mode):
+    """Pod i's info equals the single env's on every step; on the step that ends an episode
+    ``final_info`` holds the last step's info and the top-level entries the new episode's (as
+    SyncVectorEnv); on NEXT_STEP's reset step the info is that of the single env's reset()."""
+    n_envs, n_steps = 2, 120
     acts = _actions(env_id, n_steps, seed=3, n_envs=n_envs)
-    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
-                        autoreset_mode=AutoresetMode.SAME_STEP, **SHORT)
+    if push:
+        acts[:, 0, 0] = 1.0
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", autoreset_mode=mode,
+                        **SHORT, **kwargs)
     venv.reset(seed=4)
-    infos = [venv.step(acts[t])[4] for t in range(n_steps)]
+    steps = [venv.step(acts[t]) for t in range(n_steps)]
+    ended = 0
     for i in range(n_envs):
-        env = gym.make(env_id, **SHORT)
+        env = gym.make(env_id, **SHORT, **kwargs)
         env.reset(seed=4 + i)
+        pending_reset = False
         for t in range(n_steps):
+            _, _, v_te, v_tr, info = steps[t]
+            if pending_reset:
+                _, single = env.reset()
+                _assert_info_equal(_pod_info(info, i), single, f"pod {i} reset step {t}")
+                pending_reset = False
+                continue
             _, _, te, tr, single = env.step(acts[t, i])
-            if te or tr:
-                vec = infos[t]["final_info"][i]
+            assert (te, tr) == (v_te[i], v_tr[i]), (i, t)
+            if not (te or tr):
+                _assert_info_equal(_pod_info(info, i), single, f"pod {i} step {t}")
+                continue
+            ended += 1
+            if mode == AutoresetMode.SAME_STEP:
+                _assert_info_equal(info["final_info"][i], single, f"pod {i} final step {t}")
+                _, single = env.reset()
+                _assert_info_equal(_pod_info(info, i), single, f"pod {i} new episode at step {t}")
             else:
-                vec = {k: ({kk: vv[i] for kk, vv in v.items()} if isinstance(v, dict) else v[i])
-                       for k, v in infos[t].items() if not k.startswith(("final", "_final"))}
-            assert set(vec) >= set(single), (t, set(single) - set(vec))
-            for k, v in single.items():
-                if isinstance(v, dict):
-                    assert {kk: float(vv) for kk, vv in vec[k].items()} == v, (k, t)
-                elif isinstance(v, np.ndarray):
-                    np.testing.assert_array_equal(vec[k], v, err_msg=f"{k} step {t}")
-                else:
-                    assert vec[k] == v, (k, t, vec[k], v)
-            if te or tr:
-                env.reset()
+                _assert_info_equal(_pod_info(info, i), single, f"pod {i} last step {t}")
+                pending_reset = True
+    assert ended >= (5 if push else 2)
 
 
 def test_vector_step_returns_fresh_arrays():
-    """The arrays a step returns are its own: a later step does not overwrite them (they may be stored)."""
-    venv = gym.make_vec(POD, num_envs=3, vectorization_mode="vector_entry_point", **SHORT)
+    """The arrays a step returns are its own: later steps, autoresets included, do not change them."""
+    venv = gym.make_vec(POD, num_envs=3, vectorization_mode="vector_entry_point", episode_s=0.5, max_episode_steps=2)
     venv.reset(seed=0)
-    obs, rew, term, trunc, info = venv.step(np.full((3, 4), 0.5, dtype=np.float32))
-    kept = copy.deepcopy((obs, rew, term, trunc, info))
-    for _ in range(3):
-        venv.step(np.full((3, 4), -0.5, dtype=np.float32))
-    np.testing.assert_array_equal(obs, kept[0])
-    np.testing.assert_array_equal(rew, kept[1])
-    for k, v in info.items():
-        if isinstance(v, dict):
-            for kk in v:
-                np.testing.assert_array_equal(v[kk], kept[4][k][kk])
-        else:
-            np.testing.assert_array_equal(v, kept[4][k])
+    returned, kept = [], []
+    for t in range(6):  # steps 2 and 5 end the episodes, steps 3 and 6 reset the pods
+        r = venv.step(np.full((3, 4), 0.5 if t % 2 else -0.5, dtype=np.float32))
+        returned.append(r)
+        kept.append(copy.deepcopy(r))
+    assert any(r[3].all() for r in kept)
+    for r, k in zip(returned, kept):
+        for a, b in zip(r[:4], k[:4]):
+            np.testing.assert_array_equal(a, b)
+        for key, v in r[4].items():
+            if isinstance(v, dict):
+                for kk in v:
+                    np.testing.assert_array_equal(v[kk], k[4][key][kk])
+            else:
+                np.testing.assert_array_equal(v, k[4][key])
+    obs, rew, term, trunc, _ = returned[-1]
     assert obs.dtype == np.float32 and rew.dtype == np.float64 and term.dtype == bool and trunc.dtype == bool
+    assert rew.flags.c_contiguous and term.flags.c_contiguous and trunc.flags.c_contiguous
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")

@@ -442,7 +442,7 @@ class SuspensionCore:
         Uses ``self.actions``; returns False if an active pod's action was not finite
         (that pod is then left as it was). Inactive pods must carry NaN actions.
         """
-        self._step_fn(*self._args)
+        self.advance()
         if self.batch == 1 and active is None and self._profile is None:  # single-env fast path
             return self.status[0] >= 0
         if active is None:
@@ -452,6 +452,13 @@ class SuspensionCore:
             return False
         self.update_speed_reference()
         return True
+
+    def advance(self):
+        """The compiled task step over all pods (pods with NaN actions are left alone).
+
+        Serial in a process forked after GNU OpenMP started (see ``physics.PARALLEL_OK``).
+        """
+        (self._step_fn if ph.PARALLEL_OK else self._step_one)(*self._args)
 
     def update_speed_reference(self):
         """After a step: each pod's speed reference at its new time (speed profiles only)."""

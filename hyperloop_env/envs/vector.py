@@ -7,9 +7,15 @@ trajectory of ``PodEnv().reset(seed=s + i)`` under the same actions (as
 
 Autoreset follows Gymnasium 1.x, declared in ``metadata["autoreset_mode"]``:
 ``NEXT_STEP`` (default; the step after an episode ends resets that pod and
-returns its first observation with reward 0) or ``SAME_STEP`` (the pod resets in
-the same step; its last observation and info are in ``info["final_obs"]`` and
-``info["final_info"]``, masked by ``info["_final_obs"]``).
+returns its first observation and info with reward 0) or ``SAME_STEP`` (the pod
+resets in the same step, as in SyncVectorEnv: its last observation and info are in
+``info["final_obs"]`` and ``info["final_info"]``, masked by ``info["_final_obs"]``;
+the returned observation and the top-level info entries are its new episode's, the
+reward and flags those of the step that ended it).
+
+Each step returns arrays of its own (observations float32, rewards, flags), and the
+info arrays are views of one block allocated for that step, so nothing a step
+returned changes later.
 """
 
 from __future__ import annotations
@@ -19,33 +25,26 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .. import physics as ph
 from .. import tasks
 from .core import SuspensionCore
 from .pod import _GATHER, _INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv, split_kwargs
 
 
 
-def build_vector_info(core: SuspensionCore) -> dict:
-    """Vector ``info`` of ``core``'s pods now: the single env's keys, each with a leading batch axis."""
-    out, _, flags, _ = _gather(core, core.max_steps)
-    return _info(core, out, flags[0])
-
-
 def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
-    """The step's outputs of the pods ``idx`` (default all) as fresh arrays: (out, obs, flags, n_invalid).
+    """The step's outputs of the pods ``idx`` (default all) as fresh arrays: (out, obs, terminated, truncated).
 
     ``out`` columns as in :func:`tasks.gather_outputs` (reward, terms, time, then the info signals
-    in the order of ``pod._GATHER``), ``obs`` float32 (B, n_obs), ``flags`` = (terminated,
-    truncated). With ``into=(out, obs, flags)`` the pods ``idx`` are written into those arrays.
+    in the order of ``pod._GATHER``), ``obs`` float32 (B, n_obs). With ``into=(out, obs,
+    terminated, truncated)`` the pods ``idx`` are written into those arrays.
     """
     B = core.batch
     if into is None:
         into = (np.empty((B, tasks.N_OUT_FIXED + _GATHER[core.n_corners].size)), np.empty((B, core.n_obs), np.float32),
-                np.empty((2, B), dtype=bool))
+                np.empty(B, dtype=bool), np.empty(B, dtype=bool))
     idx = np.arange(B) if idx is None else idx
-    bad = tasks.gather_outputs(core.fb, core.layout, _GATHER[core.n_corners], max_steps, idx, *into)
-    return (*into, bad)
+    tasks.gather_outputs(core.fb, core.layout, _GATHER[core.n_corners], max_steps, idx, *into)
+    return into
 
 
 def _info(core: SuspensionCore, out: np.ndarray, terminated: np.ndarray) -> dict:
@@ -68,9 +67,15 @@ def _info(core: SuspensionCore, out: np.ndarray, terminated: np.ndarray) -> dict
 
 
 def _slice_info(info: dict, i: int) -> dict:
+    """Pod ``i``'s entries of a vector ``info``, as the single env gives them (copies)."""
     out = {}
     for k, v in info.items():
-        out[k] = {kk: float(vv[i]) for kk, vv in v.items()} if isinstance(v, dict) else v[i]
+        if isinstance(v, dict):
+            out[k] = {kk: float(vv[i]) for kk, vv in v.items()}
+        elif isinstance(v, np.ndarray) and v.ndim > 1:
+            out[k] = v[i].copy()
+        else:
+            out[k] = v[i]
     return out
 
 
@@ -119,8 +124,8 @@ class _SuspensionVectorEnv(VectorEnv):
             self.core.reset_one(i, scenario=scenario, track=track)
         self._autoreset[:] = False
         self._needs_reset = False
-        out, obs, flags, _ = _gather(self.core, self.max_episode_steps)
-        return obs, _info(self.core, out, flags[0])
+        out, obs, terminated, _ = _gather(self.core, self.max_episode_steps)
+        return obs, _info(self.core, out, terminated)
 
     def step(self, actions):
         if self._needs_reset:
@@ -136,33 +141,38 @@ class _SuspensionVectorEnv(VectorEnv):
         resetting = self._autoreset if next_step and self._autoreset.any() else None
         if resetting is not None:
             core.actions[resetting] = np.nan  # the kernel leaves these pods alone
-        (core._step_fn if ph.PARALLEL_OK else core._step_one)(*core._args)  # serial in a forked child (physics)
+        core.advance()
         core.update_speed_reference()
-        out, obs, flags, _ = _gather(core, self.max_episode_steps)
-        terminated, truncated = flags
-        if resetting is not None:
-            idx = np.flatnonzero(resetting)
-            for i in idx:
-                core.reset_one(int(i))
-            # the reset pods' outputs are those of their new episode: first observation, reward 0, not done
-            _gather(core, self.max_episode_steps, into=(out, obs, flags), idx=idx)
-            out[idx, tasks.O_REWARD] = 0.0
-            terminated[idx] = False
-            truncated[idx] = False
-        info = _info(core, out, terminated)
-        rewards = out[:, tasks.O_REWARD]
+        out, obs, terminated, truncated = _gather(core, self.max_episode_steps)
+        rewards = out[:, tasks.O_REWARD].copy()  # a contiguous array of its own
         if next_step:
+            if resetting is not None:
+                idx = np.flatnonzero(resetting)
+                for i in idx:
+                    core.reset_one(int(i))
+                # the reset pods' outputs are those of their new episode: first observation, reward 0, not done
+                _gather(core, self.max_episode_steps, into=(out, obs, terminated, truncated), idx=idx)
+                rewards[idx] = 0.0
+                terminated[idx] = False
+                truncated[idx] = False
+            info = _info(core, out, terminated)
             self._autoreset = terminated | truncated
         else:
+            info = _info(core, out, terminated)
             done = terminated | truncated
             if done.any():
+                idx = np.flatnonzero(done)
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 final_info = np.full(self.num_envs, None, dtype=object)
-                for i in np.flatnonzero(done):
+                for i in idx:
                     final_obs[i] = obs[i].copy()
                     final_info[i] = _slice_info(info, int(i))
                     core.reset_one(int(i))
-                    obs[i] = core.obs[i]
+                # as SyncVectorEnv: the reset pods' observation and info are those of their new episode;
+                # reward, terminated and truncated stay those of the step that ended it
+                scratch = (np.empty(self.num_envs, dtype=bool), np.empty(self.num_envs, dtype=bool))
+                _gather(core, self.max_episode_steps, into=(out, obs, *scratch), idx=idx)
+                info["termination"][idx] = None
                 info["final_obs"], info["_final_obs"] = final_obs, done.copy()
                 info["final_info"], info["_final_info"] = final_info, done.copy()
         return obs, rewards, terminated, truncated, info
