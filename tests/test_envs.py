@@ -867,6 +867,24 @@ def test_vector_env_steps_in_a_child_forked_after_a_parallel_step():
         assert not parallel_ok
 
 
+@pytest.mark.parametrize("env_id", IDS)
+def test_episode_s_sets_the_episode_length_and_a_time_limit_can_only_shorten_it(env_id):
+    """gym.make(id, episode_s=0.5) keeps the registered 1000-step limit; the env truncates at 0.5 s
+    (the track's end) itself. A shorter max_episode_steps truncates earlier."""
+    for kw, length in (({"episode_s": 0.5}, 100), ({"episode_s": 0.5, "max_episode_steps": 5000}, 100),
+                       ({"max_episode_steps": 50}, 50), ({"episode_s": 0.5, "max_episode_steps": 60}, 60)):
+        env = gym.make(env_id, sensor_noise=0.0, **kw)
+        env.reset(seed=0)
+        a = np.zeros(env.action_space.shape, dtype=np.float32)
+        ends = [t for t in range(length + 1) if env.step(a)[3]]
+        assert ends[:1] == [length - 1], (kw, ends)
+        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", sensor_noise=0.0, **kw)
+        venv.reset(seed=0)
+        assert venv.unwrapped.max_episode_steps == length
+        ends = [t for t in range(length) if venv.step(np.zeros(venv.action_space.shape, dtype=np.float32))[3].all()]
+        assert ends == [length - 1], (kw, ends)
+
+
 def test_termination_reasons_are_documented():
     assert set(tasks.TERMINATION_REASONS.values()) >= {None, "contact", "travel_limit", "non_finite"}
 

@@ -460,6 +460,14 @@ class SuspensionCore:
         """
         (self._step_fn if ph.PARALLEL_OK else self._step_one)(*self._args)
 
+    def episode_steps(self, max_episode_steps=None) -> int:
+        """Steps per episode: ``episode_s`` (what the track is sized for), or a shorter time limit.
+
+        A longer ``max_episode_steps`` does not extend the episode: the pod would run off the
+        end of its track (``gym.make(id, episode_s=2.0)`` keeps the registered 1000-step limit).
+        """
+        return self.max_steps if max_episode_steps is None else min(int(max_episode_steps), self.max_steps)
+
     def update_speed_reference(self):
         """After a step: each pod's speed reference at its new time (speed profiles only)."""
         if self._profile is not None:

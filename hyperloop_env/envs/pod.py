@@ -134,7 +134,7 @@ class _SuspensionEnv(gym.Env):
             core.obs[0].astype(np.float32),
             float(core.reward[0]),
             status > 0,
-            False,
+            status <= 0 and bool(core.elapsed[0] >= core.max_steps),  # the end of episode_s (the track's end)
             build_info(core.sig[0], self.n_corners, core.time_s[0], core.terms[0], status),
         )
 
@@ -237,8 +237,9 @@ class PodEnv(_SuspensionEnv):
     Terminated on contact (air gap ≤ ``min_gap_m`` = 5 mm at either corner, reason
     ``"contact"``), on the suspension travel limit (|z_s − z_p| ≥ ``travel_limit_m``
     = 40 mm, ``"travel_limit"``) or on a non-finite state (``"non_finite"``);
-    ``info["termination"]`` says which. Truncated by the time limit
-    (``max_episode_steps`` = 1000: 5 s at 200 Hz).
+    ``info["termination"]`` says which. Truncated at the end of ``episode_s`` (5 s:
+    1000 steps at 200 Hz, also the registered ``max_episode_steps``; a shorter
+    ``max_episode_steps`` truncates earlier, a longer one does not extend the episode).
 
     ## Arguments
 
@@ -250,7 +251,7 @@ class PodEnv(_SuspensionEnv):
     | speed_m_s | 150.0 | constant speed reference |
     | speed_profile | None | (times_s, speeds_m_s) piecewise linear, or a callable t -> V |
     | control_dt_s / substeps | 0.005 / 4 | control step; RK4 substeps per control step |
-    | episode_s | 5.0 | episode length used to size the track (set max_episode_steps to match) |
+    | episode_s | 5.0 | episode length [s]: the track is sized for it and the env truncates there (a shorter max_episode_steps truncates earlier) |
     | roughness_A_m / roughness_form | 1e-6 / "eq17" | roughness level; "eq17" (A/Ω²) or "eq16" (literal) |
     | domain_randomization | 0.0 | ±fraction on m_p, m_s, Λ_L drawn per reset (paper: 0.2) |
     | sensor_noise | 1.0 | scale on the noise stds above, or an array of stds; 0 = exact |

@@ -96,7 +96,7 @@ class _SuspensionVectorEnv(VectorEnv):
         core_kw, task = split_kwargs(kwargs, n_c)
         self.core = SuspensionCore(n_c, int(num_envs), task=task, parallel=parallel, **core_kw)
         self.num_envs = int(num_envs)
-        self.max_episode_steps = int(max_episode_steps) if max_episode_steps is not None else self.core.max_steps
+        self.max_episode_steps = self.core.episode_steps(max_episode_steps)  # as the single env (episode_s caps it)
         self.metadata = {"autoreset_mode": mode, "render_modes": [], "render_fps": int(round(1 / self.core.control_dt_s))}
         self.render_mode = None
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.core.n_act,), dtype=np.float32)
