@@ -10,7 +10,9 @@ reported as ratios (the machines are noisy; absolute figures drift):
 * env: ``gym.make`` HyperloopPod-v0 (default wrappers) vs ``gym.make`` Pendulum-v1
   (target >= 1);
 * vector env: ``make_vec`` at 1024 envs vs CartPoleVectorEnv at 1024 (target >= 0.1),
-  and its resident memory (target < 200 MB), measured in a fresh subprocess.
+  as best-of-windows rates and as the median of interleaved rounds (a pod window, then a
+  CartPole window; see :func:`interleaved_ratios`), and its resident memory (target
+  < 200 MB), measured in fresh subprocesses.
 """
 
 from __future__ import annotations
@@ -39,6 +41,36 @@ def _rate(fn, min_time=1.0, batch=1):
                 break
         best = max(best, n / dt)
     return best * batch
+
+
+def _window(fn, seconds):
+    """Calls per second of ``fn`` over one window of at least ``seconds``."""
+    n, t0 = 0, time.perf_counter()
+    while True:
+        for _ in range(20):
+            fn()
+        n += 20
+        dt = time.perf_counter() - t0
+        if dt > seconds:
+            return n / dt
+
+
+def interleaved_ratios(fa, fb, rounds=7, seconds=0.25, before_a=None):
+    """Per-round ratio rate(fa) / rate(fb), the two measured in adjacent windows of each round.
+
+    On a shared machine the speed drifts by tens of percent between phases; a ratio of
+    two windows measured back to back is less exposed to that than rates taken far apart.
+    ``before_a`` runs before each window of ``fa`` (untimed).
+    """
+    fa()
+    fb()
+    out = []
+    for _ in range(rounds):
+        if before_a is not None:
+            before_a()
+        a = _window(fa, seconds)
+        out.append(a / _window(fb, seconds))
+    return out
 
 
 def _gym_single(env_id, **kw):
@@ -89,10 +121,11 @@ def bench_envs(n_envs=1024):
     import hyperloop_env
 
     out = {}
-    step, _ = _gym_single("Pendulum-v1")
-    out["pendulum_make_steps_s"] = _rate(step)
+    pend, _ = _gym_single("Pendulum-v1")
+    out["pendulum_make_steps_s"] = _rate(pend)
     step, _ = _gym_single(hyperloop_env.POD_ID)
     out["pod_env_make_steps_s"] = _rate(step)
+    out["pod_env_vs_pendulum_round_ratios"] = interleaved_ratios(step, pend)
     step, _ = _gym_single(hyperloop_env.QUARTER_ID)
     out["quarter_env_make_steps_s"] = _rate(step)
     v = gym.make_vec(hyperloop_env.POD_ID, num_envs=n_envs, vectorization_mode="vector_entry_point")
@@ -113,6 +146,10 @@ def bench_envs(n_envs=1024):
     cp.reset(seed=0)
     ca = np.ones(n_envs, dtype=np.int64)
     out["cartpole_vector_env_steps_s"] = _rate(lambda: cp.step(ca), batch=n_envs)
+    # each round: a fresh episode of the pods (reset untimed; a window is ~400 of its 1000 steps), then CartPole
+    seeds = iter(range(100, 200))
+    out["vector_env_vs_cartpole_round_ratios"] = interleaved_ratios(
+        lambda: v.step(A), lambda: cp.step(ca), before_a=lambda: v.reset(seed=next(seeds)))
     return out
 
 
@@ -180,6 +217,14 @@ def main(argv=None):
         "vector env (1024), 1100 steps with autoresets, vs CartPoleVectorEnv (1024)":
             res["pod_vector_env_steps_s_with_resets"] / cp,
     }
+    rr = res["pod_env_vs_pendulum_round_ratios"]
+    ratios[f"gym.make HyperloopPod-v0 vs gym.make Pendulum-v1, {len(rr)} interleaved rounds: median (target >= 1)"] = \
+        float(np.median(rr))
+    ratios["  the same, lowest and highest round "] = (float(min(rr)), float(max(rr)))
+    rr = res["vector_env_vs_cartpole_round_ratios"]
+    ratios[f"vector env (1024) vs CartPoleVectorEnv (1024), {len(rr)} interleaved rounds: median (target >= 0.1)"] = \
+        float(np.median(rr))
+    ratios["  the same, lowest and highest round"] = (float(min(rr)), float(max(rr)))
     print("| measurement | steps/s |")
     print("|---|---|")
     for k, v in res.items():
@@ -194,7 +239,7 @@ def main(argv=None):
     print("| ratio (same run) | value |")
     print("|---|---|")
     for k, v in ratios.items():
-        print(f"| {k} | {v:.2f} |")
+        print(f"| {k} | {v:.2f} |" if isinstance(v, float) else f"| {k} | {v[0]:.2f}–{v[1]:.2f} |")
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"rates": res, "ratios": ratios}, f, indent=2)
