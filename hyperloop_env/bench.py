@@ -26,33 +26,22 @@ import time
 import numpy as np
 
 
-def _rate(fn, min_time=1.0, batch=1):
-    """Calls per second of ``fn`` (best of 3 repeats of at least ``min_time`` / 3 each)."""
-    fn()
-    best = 0.0
-    for _ in range(3):
-        n, t0 = 0, time.perf_counter()
-        while True:
-            for _ in range(50):
-                fn()
-            n += 50
-            dt = time.perf_counter() - t0
-            if dt > min_time / 3:
-                break
-        best = max(best, n / dt)
-    return best * batch
-
-
-def _window(fn, seconds):
-    """Calls per second of ``fn`` over one window of at least ``seconds``."""
+def _window(fn, seconds, chunk=20):
+    """Calls per second of ``fn`` over one window of at least ``seconds`` (in chunks of ``chunk`` calls)."""
     n, t0 = 0, time.perf_counter()
     while True:
-        for _ in range(20):
+        for _ in range(chunk):
             fn()
-        n += 20
+        n += chunk
         dt = time.perf_counter() - t0
         if dt > seconds:
             return n / dt
+
+
+def _rate(fn, min_time=1.0, batch=1):
+    """Calls per second of ``fn`` (best of 3 windows of at least ``min_time`` / 3 each)."""
+    fn()
+    return max(_window(fn, min_time / 3, chunk=50) for _ in range(3)) * batch
 
 
 def interleaved_ratios(fa, fb, rounds=7, seconds=0.25, before_a=None):

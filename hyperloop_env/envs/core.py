@@ -436,19 +436,15 @@ class SuspensionCore:
         self.terms[i] = 0.0
         self.status[i] = 0
 
-    def step(self, active: np.ndarray | None = None) -> bool:
-        """Advance every pod (or those in the boolean mask ``active``) by one control step.
+    def step(self) -> bool:
+        """Advance every pod by one control step, using ``self.actions``.
 
-        Uses ``self.actions``; returns False if an active pod's action was not finite
-        (that pod is then left as it was). Inactive pods must carry NaN actions.
+        Returns False if a pod's action was not finite (that pod is then left as it was).
         """
         self.advance()
-        if self.batch == 1 and active is None and self._profile is None:  # single-env fast path
+        if self.batch == 1 and self._profile is None:  # single-env fast path
             return self.status[0] >= 0
-        if active is None:
-            if self.status.min() < 0:
-                return False
-        elif (self.status[active] < 0).any():
+        if self.status.min() < 0:
             return False
         self.update_speed_reference()
         return True

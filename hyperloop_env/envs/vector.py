@@ -30,7 +30,6 @@ from .core import SuspensionCore
 from .pod import _GATHER, _INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv, split_kwargs
 
 
-
 def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
     """The step's outputs of the pods ``idx`` (default all) as fresh arrays: (out, obs, terminated, truncated).
 
@@ -42,7 +41,7 @@ def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
     if into is None:
         into = (np.empty((B, tasks.N_OUT_FIXED + _GATHER[core.n_corners].size)), np.empty((B, core.n_obs), np.float32),
                 np.empty(B, dtype=bool), np.empty(B, dtype=bool))
-    idx = np.arange(B) if idx is None else idx
+    idx = core._arange if idx is None else idx
     tasks.gather_outputs(core.fb, core.layout, _GATHER[core.n_corners], max_steps, idx, *into)
     return into
 
