@@ -7,7 +7,10 @@ applies the frame stack and the saved observation normalisation itself, one hist
 (:func:`hyperloop_env.evaluation.rollout`) can call it on the env's raw
 observations, single or batched, like any classical controller.
 :func:`load_policy` rebuilds the whole thing from a model zip and the files saved
-beside it (``vecnormalize.pkl``, the run's ``config.yml``).
+beside it (``vecnormalize.pkl``, the run's ``config.yml``), and attaches where the model
+was trained (:mod:`agents.distribution`): its ``training_distribution`` and an
+``out_of_distribution(env_id, env_kwargs)`` check, warning when it is loaded for an env
+outside that distribution.
 """
 
 from __future__ import annotations
@@ -20,8 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
+from . import distribution as dist
+from .distribution import RETIRED_IDS
+
 __all__ = ["ObsNormalizer", "TrainedPolicy", "load_policy", "load_model", "detect_algo", "companion_files",
-           "run_dir_of"]
+           "run_dir_of", "training_distribution_of", "RETIRED_IDS"]
 
 _CHECKPOINT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
@@ -78,10 +84,16 @@ class TrainedPolicy:
         numba/torch pair reset torch's thread count through it, and more than one thread
         for these small batches only costs (OpenMP spinning), so the count is checked
         and restored before each call.
+    training_distribution : dict or None
+        Where the model was trained (an :mod:`agents.distribution` record; :func:`load_policy`
+        reads it from the run). None: not told, and :meth:`out_of_distribution` claims nothing.
+    model_path : str or None
+        The model file, to name the model in warnings and reports.
     """
 
     def __init__(self, model, normalizer: ObsNormalizer | None = None, frame_stack: int = 1,
-                 observe: str | None = None, torch_threads: int | None = 1):
+                 observe: str | None = None, torch_threads: int | None = 1,
+                 training_distribution: dict | None = None, model_path: str | None = None):
         if int(frame_stack) < 1:
             raise ValueError(f"frame_stack must be >= 1, got {frame_stack!r}")
         self.torch_threads = None if torch_threads is None else int(torch_threads)
@@ -90,7 +102,23 @@ class TrainedPolicy:
         self.frame_stack = int(frame_stack)
         if observe is not None:
             self.observe = observe
+        self.training_distribution = training_distribution
+        self.model_path = model_path
         self._stack: np.ndarray | None = None
+
+    def out_of_distribution(self, env_id: str, env_kwargs: dict | None = None) -> list[str]:
+        """Why evaluating on ``env_id`` with ``env_kwargs`` (over the env's defaults) is outside the
+        training distribution ([]: inside, or no distribution was given).
+
+        The evaluator builds its env in this policy's ``observe`` mode, so that replaces any
+        ``observe`` in ``env_kwargs`` here too.
+        """
+        if self.training_distribution is None:
+            return []
+        kw = dict(env_kwargs or {})
+        if getattr(self, "observe", None) is not None:
+            kw["observe"] = self.observe
+        return dist.out_of_distribution(self.training_distribution, env_id, kw)
 
     def reset(self):
         """Forget every env's history (the next call starts new episodes)."""
@@ -225,9 +253,31 @@ def _read_run_config(model_path):
     return algo, env_id, hp
 
 
-#: env ids of earlier releases and the id that replaced each (a model trained there is evaluated on it, warned)
-RETIRED_IDS = {"hyperloop_env/HyperloopPod-v0": "hyperloop_env/HyperloopPod-v1",
-               "hyperloop_env/QuarterSuspension-v0": "hyperloop_env/QuarterSuspension-v1"}
+def training_distribution_of(model_path: str | Path) -> dict:
+    """Where the model at ``model_path`` was trained: an :mod:`agents.distribution` record.
+
+    The run's ``run.json`` ``"training_distribution"``; for a run that predates it, rebuilt
+    from ``config.yml`` (the env id and its ``env_kwargs`` / ``conditions``) and marked
+    ``"reconstructed": true``; a retired env id is recorded as ``"retired_env_id"``. Without
+    readable run files: a record saying the training configuration is unknown.
+    """
+    files = companion_files(model_path)
+    if files["run_json"].is_file():
+        try:
+            recorded = json.loads(files["run_json"].read_text()).get("training_distribution")
+            if recorded is not None:
+                return dist.check_distribution(recorded)
+        except (json.JSONDecodeError, AttributeError, UnicodeDecodeError, ValueError):
+            pass  # rebuilt from config.yml below
+    _, env_id, hp = _read_run_config(model_path)
+    if env_id is None or not isinstance(hp, dict):
+        return dist.unknown_distribution(f"no readable run.json / config.yml in {files['run_dir']}")
+    try:
+        record = dist.training_distribution(env_id, hp)
+    except ValueError as e:
+        return dist.unknown_distribution(f"{files['config']}: {e}")
+    record["reconstructed"] = True
+    return record
 
 
 def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: dict | None = None,
@@ -240,6 +290,14 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
     run's ``config.yml`` for the frame stack, the residual setting and the
     observation mode (else ``hyperparams``, else it infers the frame stack from the
     model's observation size and assumes no residual).
+
+    The policy carries ``training_distribution`` (:func:`training_distribution_of`: from the
+    run's files, never from ``hyperparams``, which may hold the evaluation's overrides) and
+    ``out_of_distribution(env_id, env_kwargs)``. Loading it for an evaluation outside that
+    distribution warns once (a ``UserWarning`` naming every reason): ``env_id`` / ``env_kwargs``
+    as given (``env_kwargs`` over the env's defaults; None: the training env's arguments).
+    A model trained on a retired id (``RETIRED_IDS``) is evaluated on the id that replaced it
+    and is always outside (the dynamics differ).
 
     ``torch_threads``: see :class:`TrainedPolicy`.
 
@@ -260,14 +318,8 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
     run_algo, run_env, run_hp = _read_run_config(p)
-    if run_env in RETIRED_IDS:
-        import warnings
-
-        new_id = RETIRED_IDS[run_env]
-        warnings.warn(f"{p} was trained on {run_env}, which is retired: it is evaluated on {new_id}, whose "
-                      "dynamics differ (a 10 Hz damper lag, model-validity terminations, a new roughness "
-                      "generator): out of its training distribution", stacklevel=2)
-        run_env = new_id
+    run_env = RETIRED_IDS.get(run_env, run_env)  # warned below, with any other reason
+    training = training_distribution_of(p)
     hp = dict(hyperparams if hyperparams is not None else (run_hp or {}))
     algo = algo or run_algo
     env_id = env_id or run_env or hyperloop_env.POD_ID
@@ -302,7 +354,8 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
         if normalizer is not None and normalizer.mean.shape != (model_obs,):
             raise ValueError(f"{files['vecnormalize']}: statistics of size {normalizer.mean.shape}, the model "
                              f"takes {model_obs}")
-        policy = TrainedPolicy(model, normalizer, frame_stack, observe=observe, torch_threads=torch_threads)
+        policy = TrainedPolicy(model, normalizer, frame_stack, observe=observe, torch_threads=torch_threads,
+                               training_distribution=training, model_path=str(p))
         if hp.get("residual"):
             from .residual import ResidualPolicy, make_base_controller
 
@@ -310,4 +363,6 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
             policy = ResidualPolicy(policy, base, hp.get("residual_scale", 0.5))
     finally:
         probe.close()
+    dist.warn_if_out_of_distribution(policy, env_id, train_kwargs if env_kwargs is None else env_kwargs,
+                                     stacklevel=3)  # the warning points at load_policy's caller
     return policy

@@ -29,14 +29,19 @@ __all__ = ["ResidualWrapper", "VecResidualWrapper", "ResidualPolicy", "make_base
 
 
 def make_base_controller(base, env):
-    """``base`` as a controller: a :func:`baselines.make_controller` name, built on ``env``, or an
-    object with ``predict`` (returned as is)."""
+    """``base`` as a controller: a controller name registered in :mod:`hyperloop_env.plugins` (the
+    baselines), built on ``env``, or an object with ``predict`` (returned as is)."""
     if isinstance(base, str):
+        # the controller the benchmark registers under that name (hyperloop_env.plugins): ``lqr`` and ``lqg`` are
+        # the tuned ones there, as in every benchmark table (baselines.make_controller alone builds the untuned
+        # class defaults, Wk 1.09 instead of 0.75 on nominal roughness)
+        from hyperloop_env import plugins
+
         try:
-            from baselines import make_controller
-        except ImportError as e:  # pragma: no cover - baselines ships with the project
-            raise ImportError(f"residual mode needs the baselines package for base={base!r}: {e}") from e
-        return make_controller(base, env)
+            entry = plugins.controller_entry(base)
+        except ValueError as e:
+            raise ValueError(f"residual base: {e}") from None
+        return entry.factory(env)
     if not callable(getattr(base, "predict", None)):
         raise ValueError(f"base must be a controller name or have predict(), got {base!r}")
     return base
@@ -177,6 +182,21 @@ class ResidualPolicy:
     def reset(self):
         _reset_controller(self.base)
         _reset_controller(self.model)
+
+    # where the model was trained (see agents.distribution): the model's, passed through
+
+    @property
+    def training_distribution(self):
+        return getattr(self.model, "training_distribution", None)
+
+    @property
+    def model_path(self):
+        return getattr(self.model, "model_path", None)
+
+    def out_of_distribution(self, env_id: str, env_kwargs: dict | None = None) -> list[str]:
+        """The model's :meth:`~agents.policy.TrainedPolicy.out_of_distribution` ([] if it has none)."""
+        check = getattr(self.model, "out_of_distribution", None)
+        return list(check(env_id, env_kwargs)) if callable(check) else []
 
     def __repr__(self) -> str:
         return f"ResidualPolicy(model={self.model!r}, base={self.base!r}, scale={self.scale})"
