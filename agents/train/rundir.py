@@ -11,7 +11,8 @@
 * The lock of the directory is held while the run writes, so a second writer (a second
   ``--resume``, an ``--eval-only`` into it) fails at once, naming the first.
 
-Also here: ``config.yml`` and ``run.json`` (:func:`_write_config`, :func:`_update_run_json`),
+Also here: ``config.yml`` and ``run.json`` (:func:`_write_config`, :func:`_update_run_json`; ``run.json``
+holds the run's training distribution, :mod:`agents.distribution`),
 reading a run back (:func:`_read_run`) and the checkpoint named by ``--resume`` (:func:`find_checkpoint`).
 """
 
@@ -26,6 +27,7 @@ from pathlib import Path
 from hyperloop_env.outdir import LOCK_NAME, MANIFEST_NAME, OutputDir, OutputDirError, read_manifest
 
 from .. import config as cfg
+from .. import distribution
 from ..policy import run_dir_of
 from .checkpoints import FORMAT, STATE_JSON, atomic_write_text, scan
 from .common import CHECKPOINT_PREFIX, CLIError, _warn
@@ -222,6 +224,7 @@ def record_tree(od: OutputDir, sub: str) -> None:
 
 
 def _write_config(od: OutputDir, algo: str, env_id: str, hp: dict):
+    """``config.yml`` (the resolved hyperparameters), and in ``run.json`` the training distribution they make."""
     import yaml
 
     run_dir = od.path
@@ -229,6 +232,16 @@ def _write_config(od: OutputDir, algo: str, env_id: str, hp: dict):
               f"# Reuse with: python train.py --algo {algo} --env {env_id} --config {run_dir / 'config.yml'}\n")
     od.claim("config.yml")
     atomic_write_text(run_dir / "config.yml", header + yaml.safe_dump({env_id: hp}, sort_keys=False))
+    _update_run_json(od, training_distribution=_training_distribution(env_id, hp))
+
+
+def _training_distribution(env_id: str, hp: dict) -> dict:
+    """The run's :func:`agents.distribution.training_distribution` (warned and recorded as unknown if unreadable)."""
+    try:
+        return distribution.training_distribution(env_id, hp)
+    except ValueError as e:  # the hyperparameters were checked already: a record must not stop the run
+        _warn(f"cannot record the training distribution in run.json: {e}")
+        return distribution.unknown_distribution(f"train.py could not record it: {e}")
 
 
 def _versions() -> dict:
@@ -257,6 +270,8 @@ def _update_run_json(od_or_dir, **fields):
     path = run_dir / "run.json"
     data = _read_json(path)
     data.update(fields)
+    if "training_distribution" in data:  # the long record last, after the run's facts
+        data["training_distribution"] = data.pop("training_distribution")
     atomic_write_text(path, json.dumps(data, indent=2))
     return data
 
