@@ -323,6 +323,8 @@ def _is_number(x) -> bool:
 def _fmt(x) -> str:
     if _is_number(x):
         return f"{x:g}" if isinstance(x, float) else str(x)
+    if isinstance(x, list):  # a speed profile or per-channel noise: short numbers
+        return "[" + ", ".join(_fmt(v) for v in x) + "]"
     return repr(x)
 
 
@@ -421,7 +423,8 @@ def describe(distribution: Mapping | None) -> str:
 
     ``"HyperloopPod-v1, roughness, 150 m/s, physical actuators, sensors"`` (and any other
     argument that differs from the default), or for a mixture ``"HyperloopPod-v1, a mixture of
-    14 conditions: speed_m_s 50-250, scenario roughness/step_1mm; physical actuators, sensors"``.
+    14 conditions: scenario roughness/step_1mm, speed 50-250 m/s, ...; physical actuators, sensors"``
+    (what varies over the conditions, then what they share).
     """
     if distribution is None:
         return "training configuration unknown"
@@ -435,7 +438,9 @@ def describe(distribution: Mapping | None) -> str:
     default = _leaves(resolved_env_config(env_id, {}))
     conds = [_leaves(c) for c in distribution["conditions"]]
     names = _distinct([k for c in conds for k in c])
-    varying = [k for k in names if len(_distinct([c.get(k) for c in conds])) > 1]
+    varying = [k for k in names if len(_distinct([c[k] for c in conds if k in c])) > 1]
+    if "speed_profile" in varying and "speed_m_s" not in varying and any("speed_m_s" in c for c in conds):
+        varying.append("speed_m_s")  # some conditions at a constant speed, some on profiles: name both
     order = [f for key in _BASICS for f in _basic_keys(key)]
     varying.sort(key=lambda k: order.index(k) if k in order else len(order))  # the basics first, stable
     parts = []
@@ -443,9 +448,15 @@ def describe(distribution: Mapping | None) -> str:
         spread = []
         for k in varying:
             values = [c[k] for c in conds if k in c]
-            if values and all(_is_number(v) for v in values):
+            if k == "speed_profile":
+                profiles = [v for v in _distinct(values) if v is not None]
+                spread.append(f"{len(profiles)} speed profile{'s' if len(profiles) > 1 else ''}")
+            elif values and all(_is_number(v) for v in values):
                 lo, hi = _fmt(min(values)), _fmt(max(values))
-                spread.append(f"speed {lo}-{hi} m/s" if k == "speed_m_s" else f"{k} {lo} to {hi}")
+                if k == "speed_m_s":
+                    spread.append(f"speed {lo} m/s" if lo == hi else f"speed {lo}-{hi} m/s")
+                else:
+                    spread.append(f"{k} {lo} to {hi}")
             else:
                 spread.append(f"{k} " + "/".join(_fmt(v) if not isinstance(v, str) else v for v in _distinct(values)))
         weighted = ", weighted" if distribution.get("weights") is not None else ""

@@ -172,7 +172,7 @@ def test_each_kind_of_outside_reads_clearly():
         "vehicle.body_mass_kg=3000 (trained on 2650)"]
     assert out_of_distribution(d, POD, {"max_gap_m": 0.07}) == ["max_gap_m=0.07 (trained on None)"]
     assert out_of_distribution(d, POD, {"speed_profile": ([0.0], [150.0])}) == [
-        "speed_profile=[[0.0], [150.0]] (trained on None)"]  # speed_m_s is unused under the profile
+        "speed_profile=[[0], [150]] (trained on None)"]  # speed_m_s is unused under the profile
     assert out_of_distribution(d, POD, {"effort_weight": 0.1}) == ["effort_weight=0.1 (trained on 0.01)"]
     assert out_of_distribution(d, QUARTER, {}) == [f"env {QUARTER} (trained on {POD})"]
 
@@ -264,6 +264,9 @@ def test_describe_a_mixture():
                            "speed 50-250 m/s, roughness_A_m 1e-06 to 4e-06; physical actuators, sensors")
     w = mixture({"speed_m_s": 50.0}, {"speed_m_s": 250.0}, condition_weights=[1, 1])
     assert describe(w).startswith("HyperloopPod-v1, a mixture of 2 conditions, weighted: speed 50-250 m/s;")
+    ramps = mixture({}, {"speed_profile": [[0, 5], [150, 160]]}, {"speed_profile": [[0, 5], [150, 140]]})
+    assert describe(ramps) == ("HyperloopPod-v1, a mixture of 3 conditions: speed 150 m/s, 2 speed profiles; "
+                               "roughness, physical actuators, sensors")
 
 
 # --------------------------------------------------------------------------- the policy side
@@ -421,7 +424,8 @@ def test_train_py_writes_the_distribution_and_eval_only_warns(tmp_path):
                     "--no-benchmark"], cwd=REPO, check=True, capture_output=True, timeout=300)
     meta = json.loads((tmp_path / "ppo" / "run.json").read_text())
     assert meta["training_distribution"] == one({"episode_s": 0.5})
-    r = subprocess.run([*train, "--eval-only", str(tmp_path / "ppo" / "model.zip"), "--env-kwargs", '{"speed_m_s": 250}',
+    r = subprocess.run([*train, "--eval-only", str(tmp_path / "ppo" / "model.zip"),
+                        "--env-kwargs", '{"speed_m_s": 250}',
                         "--eval-seeds", "1000000", "--scenarios", "roughness", "--out", tmp_path, "--name", "ev"],
                        cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
