@@ -202,6 +202,17 @@ def _env_kwargs_check(v, hp, algo):
     return v
 
 
+def _conditions_check(v, hp, algo):
+    if v is None:
+        return None
+    from .conditions import resolve_conditions
+
+    try:
+        return resolve_conditions(v)
+    except ValueError:
+        raise _Bad("null, 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument mappings") from None
+
+
 def _residual_base_check(v, hp, algo):
     if not isinstance(v, str) or not v:
         raise _Bad("a controller name such as 'lead_pd'")
@@ -226,6 +237,8 @@ CHECKS = {
     "residual_base": _residual_base_check,
     "residual_scale": _float_check(0.0),
     "env_kwargs": _env_kwargs_check,
+    "conditions": _conditions_check,
+    "condition_group_size": _int_check(1),
     "eval_freq": _int_check(0),
     "eval_seeds": _seeds_check,
     "eval_scenarios": _scenarios_check,

@@ -73,6 +73,9 @@ TRAINING_KEYS: dict[str, Any] = {
     "residual_base": "lead_pd",  # the residual's base controller (baselines.make_controller name)
     "residual_scale": 0.5,  # env action = clip(base + scale * agent, -1, 1)
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
+    # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
+    "conditions": None,
+    "condition_group_size": 8,  # pods per group of one condition (n_envs must be a multiple)
     "eval_freq": 10_000,  # env steps between in-training evaluations (0 = off)
     "eval_seeds": 2,  # in-training evaluation: N seeds from 1_000_000, or a list
     "eval_scenarios": ["roughness"],

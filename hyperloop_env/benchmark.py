@@ -208,14 +208,17 @@ class ModelSpec:
     options: tuple = ()  # (name, value) pairs for the model loader
 
 
-def evaluate_pair(policy, name: str, env_id: str, env_kwargs: dict, scenario: str, seeds, curve=None):
+def evaluate_pair(policy, name: str, env_id: str, env_kwargs: dict, scenario: str, seeds, curve=None,
+                  in_worker: bool = True):
     """One (controller, scenario) pair of a benchmark, for a worker process.
 
     ``policy``: a baseline name, a :class:`ModelSpec` or a policy object. Returns
     (the metrics of each seed, the record of the first seed: the only one the
     time-response figure draws, which keeps what travels back small).
+    ``in_worker``: one numba/torch thread (the workers already run in parallel).
     """
-    _one_thread_per_worker()
+    if in_worker:
+        _one_thread_per_worker()
     if isinstance(policy, str):
         policy = make_baseline(policy, env_id, env_kwargs)
     elif isinstance(policy, ModelSpec):
@@ -254,7 +257,22 @@ def _evaluate_parallel(policies, env_id, env_kwargs, scenarios, seeds, curve, ba
                             "pass a baseline name, a ModelSpec or a picklable object, or use backend='serial'") from e
     pairs = [(name, sc) for name in policies for sc in scenarios]
     args = [(policies[name], name, env_id, env_kwargs, sc, seeds, curve) for name, sc in pairs]
+    metrics, records = [], []
+    for ms, recs in map_pairs(args, backend, address, max_workers, bar):
+        metrics.extend(ms)
+        records.extend(recs)
+    return metrics, records
+
+
+def map_pairs(args, backend, address=None, max_workers=None, bar=None) -> list:
+    """:func:`evaluate_pair` over ``args`` (a list of its argument tuples) on ``backend``, results in order."""
     results = []
+    if backend == "serial":
+        for a in args:
+            results.append(evaluate_pair(*a, in_worker=False))
+            if bar is not None:
+                bar.update(1)
+        return results
     if backend == "ray":
         import ray
 
@@ -287,11 +305,7 @@ def _evaluate_parallel(policies, env_id, env_kwargs, scenarios, seeds, curve, ba
                 if bar is not None:
                     bar.update(1)
             results = [f.result() for f in futures]
-    metrics, records = [], []
-    for ms, recs in results:
-        metrics.extend(ms)
-        records.extend(recs)
-    return metrics, records
+    return results
 
 
 def _write_report(d: Path, result, metrics, records, curve):
@@ -368,10 +382,20 @@ def build_parser():
     p.add_argument("--without-normalization", action="store_true",
                    help="the --model(s) were trained without VecNormalize: evaluate them although no "
                         "vecnormalize.pkl lies beside them (otherwise a missing file is an error)")
-    p.add_argument("--env", default=POD_ID)
-    p.add_argument("--env-kwargs", default="{}", help="JSON dict of env arguments, e.g. '{\"actuators\": \"ideal\"}'")
-    p.add_argument("--scenarios", default=",".join(SCENARIOS))
-    p.add_argument("--seeds", type=_parse_seeds, default=_parse_seeds("5"))
+    p.add_argument("--suite", default=None, metavar="NAME|FILE.yaml",
+                   help="run a suite of named conditions instead of --env/--env-kwargs/--scenarios/--seeds: "
+                        "'standard' (hyperloop_env/suites/standard.yaml) or a YAML file of your own; writes "
+                        "leaderboard.md/.json with normalised scores beside the per-condition report")
+    p.add_argument("--conditions", default=None, help="with --suite: only these conditions (comma-separated)")
+    p.add_argument("--seeds-per-condition", type=_positive_int, default=None,
+                   help="with --suite: the first N of each condition's seeds (a quicker, less precise run)")
+    p.add_argument("--bootstrap-reps", type=_positive_int, default=2000,
+                   help="with --suite: stratified-bootstrap resamples of the aggregate CIs (default 2000)")
+    p.add_argument("--env", default=None, help=f"env id (default {POD_ID})")
+    p.add_argument("--env-kwargs", default=None, help="JSON dict of env arguments, e.g. '{\"actuators\": \"ideal\"}'")
+    p.add_argument("--scenarios", default=None, help=f"comma-separated (default: all: {','.join(SCENARIOS)})")
+    p.add_argument("--seeds", type=_parse_seeds, default=None,
+                   help=f"N (N seeds from {EVAL_SEED_BASE}), A-B or A,B,C (default 5)")
     p.add_argument("--reference", default=None,
                    help="controller for paired differences: one of those evaluated, or 'none' (default: passive, "
                         "when it is evaluated)")
@@ -397,6 +421,15 @@ def main(argv=None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.suite is not None:
+        return _main_suite(parser, args)
+    for flag, value in (("--conditions", args.conditions), ("--seeds-per-condition", args.seeds_per_condition)):
+        if value is not None:
+            parser.error(f"{flag} needs --suite")
+    args.env = args.env or POD_ID
+    args.env_kwargs = "{}" if args.env_kwargs is None else args.env_kwargs
+    args.scenarios = ",".join(SCENARIOS) if args.scenarios is None else args.scenarios
+    args.seeds = _parse_seeds("5") if args.seeds is None else args.seeds
     if args.env not in gym.registry:
         ids = sorted(k for k in gym.registry if k.startswith("hyperloop_env/"))
         parser.error(f"unknown env id {args.env!r}; registered: {', '.join(ids)}")
@@ -458,6 +491,69 @@ def main(argv=None) -> int:
         parser.error(str(e))
     print(f"benchmark: {len(res['rows'])} episodes in {res['meta']['elapsed_s']:.1f} s; "
           f"wrote {Path(args.out).resolve()}/report.md, metrics.json, metrics.csv")
+    return 0
+
+
+def _main_suite(parser, args) -> int:
+    """``--suite``: every controller and model in every condition; the leaderboard."""
+    import warnings
+
+    from . import suite as suite_mod
+
+    for flag, value in (("--env", args.env), ("--env-kwargs", args.env_kwargs), ("--scenarios", args.scenarios),
+                        ("--seeds", args.seeds), ("--reference", args.reference)):
+        if value is not None:
+            parser.error(f"{flag} cannot be combined with --suite: the suite file sets each condition's env, "
+                         "scenario and seeds, and scores against its zero and references")
+    if args.address and args.backend != "ray":
+        parser.error("--address is a Ray cluster address: it needs --backend ray")
+    if args.workers is not None and args.backend == "serial":
+        parser.error("--workers sets the pool size of --backend local or ray; the serial backend has none")
+    try:
+        s = suite_mod.load_suite(args.suite)
+        if args.conditions:
+            s = s.subset([c for c in args.conditions.split(",") if c])
+        if args.seeds_per_condition:
+            s = dataclasses.replace(s, conditions=tuple(dataclasses.replace(c, seeds=c.seeds[:args.seeds_per_condition])
+                                                        for c in s.conditions))
+        controllers = [c for c in args.controllers.split(",") if c]
+        suite_mod.check_controllers(s, controllers)
+    except (suite_mod.SuiteError, KeyError, ValueError) as e:
+        parser.error(str(e).strip("'\""))
+    models = {}
+    model_opts = {"without_normalization": True} if args.without_normalization else {}
+    for spec in args.model:
+        name, _, path = spec.rpartition("=")
+        name = name or Path(path).stem
+        if name in models or name in controllers:
+            parser.error(f"two rows are named {name!r}: name the model with NAME=PATH")
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                load_model_policy(path, s.env_id, s.conditions[0].rollout_kwargs(), **model_opts)
+        except (FileNotFoundError, ValueError, OSError) as e:
+            parser.error(f"cannot load model {path!r}: {e}")
+        models[name] = path
+    try:
+        OutputDir(args.out, "suite", overwrite=args.overwrite).check()
+        for name, path in models.items():
+            reasons = suite_mod.out_of_distribution_reasons(s, path, model_opts)
+            bad = {c: r for c, r in reasons.items() if r}
+            if bad:
+                first = next(iter(bad.values()))
+                print(f"benchmark: warning: model {name} ({path}) is evaluated out of its training distribution in "
+                      f"{len(bad)} of {len(s.conditions)} conditions (e.g. {'; '.join(first)}); the leaderboard "
+                      "marks them", file=sys.stderr)
+        board = suite_mod.run_suite(s, controllers, models, backend=args.backend, address=args.address,
+                                    max_workers=args.workers, out_dir=args.out, overwrite=args.overwrite,
+                                    progress=not args.no_progress, bootstrap_reps=args.bootstrap_reps,
+                                    model_options=model_opts)
+    except OutputDirError as e:
+        print(f"benchmark: error: {e}", file=sys.stderr)
+        return 2
+    print("\n".join(board["finding"]))
+    print(f"benchmark: suite {s.name}: {len(s.conditions)} conditions in {board['elapsed_s']:.0f} s; wrote "
+          f"{Path(args.out).resolve()}/leaderboard.md, leaderboard.json, report.md")
     return 0
 
 

@@ -116,7 +116,20 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
 
     n_envs = int(hp["n_envs"])
     env_kwargs = dict(hp["env_kwargs"])
-    if algo == "ppo" and n_envs > 1:
+    if hp.get("conditions"):
+        from ..conditions import ConditionMixVecEnv
+
+        group = min(int(hp.get("condition_group_size") or 8), n_envs)
+        if n_envs % group:
+            raise CLIError(f"n_envs ({n_envs}) must be a multiple of condition_group_size ({group})")
+        residual = (hp["residual_base"], hp["residual_scale"]) if hp["residual"] else None
+        try:
+            venv = ConditionMixVecEnv(env_id, env_kwargs, hp["conditions"], n_envs=n_envs, group_size=group,
+                                      seed=seed, residual=residual)
+        except (TypeError, ValueError) as e:
+            raise CLIError(f"conditions: {e}") from None
+        venv = VecMonitor(venv)
+    elif algo == "ppo" and n_envs > 1:
         from hyperloop_env.envs.sb3 import make_sb3_vec_env
 
         venv = make_sb3_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs)

@@ -1,0 +1,199 @@
+"""Training on a mixture of conditions: a VecEnv whose groups of pods change condition every episode.
+
+The hyperparameter ``conditions`` names the training distribution: ``"suite:standard"``
+(the env arguments of every condition of that suite, :mod:`hyperloop_env.suite`: the
+suite's seeds are never used, training draws its own below 1,000,000) or a list of
+env-argument dicts, each applied over ``env_kwargs``. :func:`resolve_conditions` turns the
+former into the latter (what ``config.yml`` then records).
+
+:class:`ConditionMixVecEnv` holds ``n_envs / group_size`` groups of ``group_size`` pods.
+Each group is a native batched vector env (:func:`hyperloop_env.envs.sb3.make_sb3_vec_env`)
+of one condition, optionally under a residual base controller built for that condition
+(:class:`agents.residual.VecResidualWrapper`: e.g. LQG, whose filter and gain depend on
+the speed, the noise and the delay). When a group's episode ends (the time limit, the
+same step for all its pods) the group draws a new condition and new seeds; a pod that
+had ended early and restarted mid-group is cut there as truncated (SB3's
+``TimeLimit.truncated`` with its ``terminal_observation``, so PPO bootstraps it).
+Built envs are kept in a pool per condition and reused, so a condition's LQG design and
+track buffers are built once per concurrent use, not per episode.
+
+Written here because neither SB3 nor Gymnasium has a vector env whose sub-batches
+change their construction arguments between episodes.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+__all__ = ["ConditionMixVecEnv", "resolve_conditions", "TRAINING_SEED_LIMIT"]
+
+#: training episodes are seeded below this (evaluation seeds start at 1,000,000; suites use their own above)
+TRAINING_SEED_LIMIT = 1_000_000
+
+
+def resolve_conditions(spec, where: str = "conditions") -> list[dict] | None:
+    """``None``, ``"suite:NAME_OR_FILE"`` or a list of env-argument dicts -> a list of dicts (or None)."""
+    if spec is None:
+        return None
+    if isinstance(spec, str):
+        if not spec.startswith("suite:"):
+            raise ValueError(f"{where}: expected 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument "
+                             f"mappings, got {spec!r}")
+        from hyperloop_env.suite import load_suite
+
+        s = load_suite(spec[len("suite:"):])
+        return [copy.deepcopy(c.env_kwargs) for c in s.conditions]
+    if not isinstance(spec, (list, tuple)) or not spec or not all(isinstance(c, dict) for c in spec):
+        raise ValueError(f"{where}: expected a non-empty list of env-argument mappings, got {spec!r}")
+    return [copy.deepcopy(dict(c)) for c in spec]
+
+
+class _Group:
+    """One built condition: the (residual-wrapped) native vector env of ``group_size`` pods."""
+
+    def __init__(self, env_id, kwargs, group_size, residual):
+        from hyperloop_env.envs.sb3 import make_sb3_vec_env
+
+        self.venv = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
+        self.inner = self.venv
+        if residual is not None:
+            from .residual import VecResidualWrapper
+
+            base, scale = residual
+            self.venv = VecResidualWrapper(self.venv, base=base, scale=scale)
+        self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
+
+
+class ConditionMixVecEnv(VecEnv):
+    """``n_envs`` pods in groups of ``group_size``, each group a condition drawn per episode.
+
+    Parameters
+    ----------
+    env_id, env_kwargs
+        The env and the arguments common to every condition.
+    conditions
+        Env-argument dicts applied over ``env_kwargs``, one per condition.
+    n_envs, group_size
+        Pods in all and per group (``n_envs`` a multiple of ``group_size``).
+    seed
+        Seeds the condition draws and the episodes' seeds (all below :data:`TRAINING_SEED_LIMIT`).
+    residual
+        ``(base controller name, scale)`` to train a residual on that base, or None.
+    weights
+        Probabilities of the conditions (default: uniform).
+    """
+
+    def __init__(self, env_id: str, env_kwargs: dict, conditions: list[dict], n_envs: int, group_size: int = 8,
+                 seed: int = 0, residual: tuple | None = None, weights=None):
+        if group_size < 1 or n_envs % group_size:
+            raise ValueError(f"n_envs ({n_envs}) must be a positive multiple of the group size ({group_size})")
+        if not conditions:
+            raise ValueError("conditions: at least one is needed")
+        self.env_id = env_id
+        self.kwargs = [{**dict(env_kwargs), **dict(c)} for c in conditions]
+        self.group_size = int(group_size)
+        self.n_groups = n_envs // group_size
+        self.residual = residual
+        w = np.ones(len(conditions)) if weights is None else np.asarray(weights, dtype=float)
+        if w.shape != (len(conditions),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+            raise ValueError(f"weights must be {len(conditions)} non-negative numbers, not all 0; got {weights!r}")
+        self.weights = w / w.sum()
+        self.rng = np.random.default_rng(seed)
+        self._pool: dict[int, list[_Group]] = {}
+        first = self._take(0)
+        super().__init__(n_envs, first.venv.observation_space, first.venv.action_space)
+        self._give(0, first)
+        self.groups: list[tuple[int, _Group] | None] = [None] * self.n_groups
+        self.steps = np.zeros(self.n_groups, dtype=np.int64)
+        self.limits = np.zeros(self.n_groups, dtype=np.int64)
+        self._actions = None
+        self.condition_counts = np.zeros(len(conditions), dtype=np.int64)
+
+    # ------------------------------------------------------------------ pool
+    def _take(self, k: int) -> _Group:
+        free = self._pool.setdefault(k, [])
+        return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual)
+
+    def _give(self, k: int, g: _Group) -> None:
+        self._pool.setdefault(k, []).append(g)
+
+    def _start_group(self, i: int) -> np.ndarray:
+        if self.groups[i] is not None:
+            self._give(*self.groups[i])
+        k = int(self.rng.choice(len(self.kwargs), p=self.weights))
+        g = self._take(k)
+        self.groups[i] = (k, g)
+        self.condition_counts[k] += 1
+        g.venv.seed(int(self.rng.integers(0, TRAINING_SEED_LIMIT - self.group_size)))
+        obs = g.venv.reset()
+        self.steps[i] = 0
+        self.limits[i] = g.max_steps
+        return obs
+
+    def _slice(self, i: int) -> slice:
+        return slice(i * self.group_size, (i + 1) * self.group_size)
+
+    # ------------------------------------------------------------------ VecEnv
+    def reset(self):
+        obs = [self._start_group(i) for i in range(self.n_groups)]
+        return np.concatenate(obs, axis=0)
+
+    def step_async(self, actions):
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        obs_all, rew_all, done_all, infos_all = [], [], [], []
+        for i in range(self.n_groups):
+            _, g = self.groups[i]
+            obs, rew, done, infos = g.venv.step(self._actions[self._slice(i)])
+            self.steps[i] += 1
+            infos = [dict(x) for x in infos]
+            if self.steps[i] >= self.limits[i]:
+                # the group's episode is over: pods still running (restarted after an early end) are cut here
+                for j in range(self.group_size):
+                    if not done[j]:
+                        infos[j]["terminal_observation"] = obs[j].copy()
+                        infos[j]["TimeLimit.truncated"] = True
+                done = np.ones(self.group_size, dtype=bool)
+                obs = self._start_group(i)
+            obs_all.append(obs)
+            rew_all.append(rew)
+            done_all.append(done)
+            infos_all.extend(infos)
+        return (np.concatenate(obs_all, axis=0), np.concatenate(rew_all).astype(np.float32),
+                np.concatenate(done_all), infos_all)
+
+    def close(self):
+        for lst in self._pool.values():
+            for g in lst:
+                g.venv.close()
+        for entry in self.groups:
+            if entry is not None:
+                entry[1].venv.close()
+
+    def seed(self, seed=None):
+        self.rng = np.random.default_rng(seed)
+        return [seed] * self.num_envs
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self, attr_name, None) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None):
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        raise NotImplementedError("ConditionMixVecEnv: env_method is not supported (the groups change)")
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return indices
+

@@ -1,0 +1,176 @@
+"""Normalised scores of a suite and their aggregates (IQM, stratified bootstrap, performance profiles).
+
+Per condition ``c`` and episode ``i`` of a controller, on the Wk-weighted RMS body
+acceleration ``x`` (ISO 2631-1; :mod:`hyperloop_env.criteria`)::
+
+    score = (P_c − x_i) / (P_c − B_c)
+
+with ``P_c`` the zero controller's (passive) mean over the condition's seeds and ``B_c``
+the lowest mean among the references (the strong controllers of the references issue:
+tuned LQR, LQG, preview LQR, MPC) that ended no episode early in ``c`` (all of them when
+every one did). So 0 is passive, 1 the best reference in that condition, above 1 better
+than every reference, below 0 worse than passive. An episode that ends early (contact,
+travel, gap range, pitch or a non-finite state) scores :data:`FAILURE_SCORE`, whatever its
+acceleration: a truncated episode's Wk covers less track and would flatter it. Scores
+below :data:`FAILURE_SCORE` are clipped to it, so that one wild episode counts as one
+failure and not as an arbitrary weight in a mean.
+
+A condition in which passive barely moves (:data:`MIN_ZERO_WK_M_S2`: the flat track, the
+noise floor) or the references are no better than passive (``P_c − B_c`` not
+above :data:`MIN_SPAN` of ``P_c``) cannot be scored: its span would divide by ~0, and the
+condition is left out of the aggregates with the reason recorded.
+
+Aggregates follow Agarwal et al., *Deep RL at the edge of the statistical precipice*
+(NeurIPS 2021), through their library ``rliable``: the interquartile mean over all
+(condition, seed) scores with 95 % stratified-bootstrap confidence intervals (seeds
+resampled within each condition), the mean, the median, the optimality gap (mean
+shortfall below 1), and the performance profile (the fraction of episodes scoring above
+each threshold τ).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["FAILURE_SCORE", "MIN_SPAN", "score_table", "aggregate", "performance_profiles", "AGGREGATES"]
+
+#: the score of an episode that ended early, and the floor of every score
+FAILURE_SCORE = -1.0
+#: the references must beat the zero controller by at least this fraction of its Wk for a condition to be scored
+MIN_SPAN = 1e-3
+#: a condition in which the zero controller's mean Wk [m/s²] is below this is not scored: there is no comfort to
+#: gain (a tenth of ISO 2631-1's 0.01 m/s² perception threshold), e.g. the flat track, where passive moves by
+#: ~1e-16 m/s² and any active controller only adds what it makes of sensor noise (report that Wk as it is)
+MIN_ZERO_WK_M_S2 = 1e-3
+#: the aggregate metrics reported, in order
+AGGREGATES = ("iqm", "mean", "median", "optimality_gap")
+#: thresholds of the performance profiles
+PROFILE_TAUS = np.linspace(-1.0, 1.5, 101)
+
+
+def _failed(m) -> bool:
+    return m.termination not in (None, "time_limit")
+
+
+def score_table(metrics, conditions, zero: str, references, key: str = "wk_rms_m_s2") -> dict:
+    """Normalised scores per controller and condition.
+
+    ``metrics``: :class:`~hyperloop_env.evaluation.EpisodeMetrics` whose ``scenario`` is the
+    condition's name. Returns ``{"conditions": {name: {"zero": P, "best_reference": name,
+    "best": B, "scored": bool, "why_not": str}}, "scores": {controller: {condition: [scores in
+    seed order]}}, "failures": {controller: {condition: n}}}``.
+    """
+    groups: dict[tuple[str, str], list] = {}
+    for m in metrics:
+        groups.setdefault((m.controller, m.scenario), []).append(m)
+    controllers = list(dict.fromkeys(m.controller for m in metrics))
+    info, scores, failures = {}, {c: {} for c in controllers}, {c: {} for c in controllers}
+    for cond in conditions:
+        zs = groups.get((zero, cond))
+        if not zs:
+            raise ValueError(f"condition {cond!r}: the zero controller {zero!r} was not evaluated")
+        P = float(np.mean([getattr(m, key) for m in zs]))
+        cands = []
+        for r in references:
+            rs = groups.get((r, cond))
+            if not rs:
+                raise ValueError(f"condition {cond!r}: the reference {r!r} was not evaluated")
+            cands.append((any(_failed(m) for m in rs), float(np.mean([getattr(m, key) for m in rs])), r))
+        clean = [c for c in cands if not c[0]] or cands
+        _, B, best = min(clean, key=lambda c: c[1])
+        span = P - B
+        scored = math.isfinite(span) and span > MIN_SPAN * abs(P) and span > 0 and P >= MIN_ZERO_WK_M_S2
+        if P < MIN_ZERO_WK_M_S2:
+            why = (f"{zero} moves by {P:.2g} m/s² (below {MIN_ZERO_WK_M_S2:g}): nothing to gain, only noise to add; "
+                   "compare the absolute Wk")
+        else:
+            why = "" if scored else (f"the best reference ({best}, {B:.4g}) is not better than {zero} ({P:.4g}): "
+                                     "a score would divide by ~0")
+        info[cond] = {"zero": P, "best_reference": best, "best": B, "scored": scored, "why_not": why}
+        for ctrl in controllers:
+            ms = sorted(groups.get((ctrl, cond), []), key=lambda m: m.seed)
+            if not ms:
+                continue
+            failures[ctrl][cond] = int(sum(_failed(m) for m in ms))
+            if not scored:
+                continue
+            s = []
+            for m in ms:
+                v = getattr(m, key)
+                if _failed(m) or not math.isfinite(v):
+                    s.append(FAILURE_SCORE)
+                else:
+                    s.append(max((P - v) / span, FAILURE_SCORE))
+            scores[ctrl][cond] = s
+    return {"conditions": info, "scores": scores, "failures": failures, "key": key, "zero": zero,
+            "references": list(references), "failure_score": FAILURE_SCORE}
+
+
+def score_matrices(table: dict) -> tuple[dict[str, np.ndarray], list[str]]:
+    """``{controller: (n_seeds, n_conditions)}`` over the scored conditions every controller has, and those names.
+
+    rliable's layout (runs x tasks); the conditions must have the same number of seeds.
+    """
+    scored = [c for c, i in table["conditions"].items() if i["scored"]]
+    mats = {}
+    for ctrl, per in table["scores"].items():
+        have = [c for c in scored if c in per]
+        if len(have) != len(scored):
+            continue
+        lens = {len(per[c]) for c in scored}
+        if len(lens) != 1:
+            raise ValueError(f"{ctrl}: the conditions have different seed counts {sorted(lens)}; the stratified "
+                             "bootstrap needs the same number of seeds in each")
+        mats[ctrl] = np.array([per[c] for c in scored], dtype=float).T
+    return mats, scored
+
+
+def _aggregate_fn():
+    from rliable import metrics
+
+    def fn(x):
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x), metrics.aggregate_median(x),
+                         metrics.aggregate_optimality_gap(x, 1.0)])
+
+    return fn
+
+
+def aggregate(table: dict, reps: int = 2000, seed: int = 0, confidence: float = 0.95) -> dict:
+    """Point estimates and stratified-bootstrap CIs of :data:`AGGREGATES` per controller (rliable).
+
+    Returns ``{controller: {metric: {"value", "low", "high"}}}``. ``seed`` fixes the bootstrap.
+    """
+    from rliable import library as rly
+
+    mats, scored = score_matrices(table)
+    if not mats or not scored:
+        return {}
+    np.random.seed(seed)  # rliable draws from numpy's global generator (arch's bootstrap)
+    points, cis = rly.get_interval_estimates(mats, _aggregate_fn(), reps=reps, confidence_interval_size=confidence)
+    out = {}
+    for ctrl in mats:
+        out[ctrl] = {name: {"value": float(points[ctrl][i]), "low": float(cis[ctrl][0, i]),
+                            "high": float(cis[ctrl][1, i])} for i, name in enumerate(AGGREGATES)}
+    return out
+
+
+def performance_profiles(table: dict, taus=PROFILE_TAUS, reps: int = 1000, seed: int = 0) -> dict:
+    """Score distributions: per controller, the fraction of episodes scoring above each τ, with CIs (rliable)."""
+    from rliable import library as rly
+
+    mats, _ = score_matrices(table)
+    if not mats:
+        return {}
+    np.random.seed(seed)
+    dist, dist_ci = rly.create_performance_profile(mats, np.asarray(taus), reps=reps)
+    return {"taus": [float(t) for t in taus],
+            "profiles": {c: {"fraction": [float(v) for v in dist[c]], "low": [float(v) for v in dist_ci[c][0]],
+                             "high": [float(v) for v in dist_ci[c][1]]} for c in mats}}
+
+
+def condition_means(table: dict) -> dict:
+    """Mean score per controller and condition (``None`` where unscored)."""
+    return {ctrl: {c: (float(np.mean(v)) if v else None) for c, v in per.items()}
+            for ctrl, per in table["scores"].items()}

@@ -1,0 +1,377 @@
+"""Test suites: named conditions (env arguments, scenario, held-out seeds) from one YAML file.
+
+``python -m hyperloop_env.benchmark --suite standard [--model PATH.zip ...] [--backend local]``
+evaluates every controller (and model) in every condition of the suite, scores each
+episode against the suite's zero (passive) and its references (:mod:`hyperloop_env.scores`)
+and writes a leaderboard (:mod:`hyperloop_env.leaderboard`): ``leaderboard.md``,
+``leaderboard.json``, ``metrics.csv`` and figures, beside a per-condition ``report.md``.
+
+The file (``hyperloop_env/suites/standard.yaml`` is the model for one)::
+
+    name: standard
+    env_id: hyperloop_env/HyperloopPod-v1
+    zero: passive                        # score 0
+    references: [lqr, lqg, preview_lqr, mpc]   # score 1: the best of them in each condition
+    seeds_per_condition: 5
+    seed_base: 3000000                   # condition k: seed_base + seed_stride k + (0 .. n-1)
+    seed_stride: 1000
+    conditions:
+      - name: nominal
+      - name: speed_250
+        env: {speed_m_s: 250.0}          # env arguments over the env's defaults
+      - name: braking
+        speed_ramp: {start_m_s: 150.0, rate_m_s2: -max}
+      - name: step_1mm
+        scenario: step_1mm
+        seeds: [7, 8, 9]                 # explicit seeds instead of the derived ones
+
+Everything is checked before any work: unknown keys, types, duplicate names or seeds,
+and every condition's env is built once (its own error, naming the condition).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+from . import POD_ID
+
+__all__ = ["Condition", "Suite", "SuiteError", "load_suite", "suite_names", "SUITES_DIR"]
+
+#: the suites shipped with the package (``--suite NAME``)
+SUITES_DIR = Path(__file__).with_name("suites")
+
+_TOP_KEYS = {"name", "version", "description", "env_id", "zero", "references", "seeds_per_condition", "seed_base",
+             "seed_stride", "conditions"}
+_CONDITION_KEYS = {"name", "description", "env", "scenario", "seeds", "speed_ramp"}
+_RAMP_KEYS = {"start_m_s", "rate_m_s2"}
+#: the largest seed count a condition may have (a native vector env of that many pods per rollout)
+MAX_SEEDS_PER_CONDITION = 1024
+
+
+class SuiteError(ValueError):
+    """A suite file that cannot be run; the message names the file and the key."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Condition:
+    """One named condition: env arguments (scenario included) and its seeds."""
+
+    name: str
+    env_kwargs: dict
+    seeds: tuple[int, ...]
+    description: str = ""
+
+    @property
+    def scenario(self) -> str:
+        return self.env_kwargs.get("scenario", "roughness")
+
+    def rollout_kwargs(self) -> dict:
+        """The env arguments without the scenario (which the evaluator passes on its own)."""
+        return {k: v for k, v in self.env_kwargs.items() if k != "scenario"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Suite:
+    name: str
+    env_id: str
+    zero: str
+    references: tuple[str, ...]
+    conditions: tuple[Condition, ...]
+    source: str = ""
+    description: str = ""
+    version: int = 1
+
+    def condition(self, name: str) -> Condition:
+        for c in self.conditions:
+            if c.name == name:
+                return c
+        raise KeyError(f"suite {self.name!r} has no condition {name!r}; it has: "
+                       f"{', '.join(c.name for c in self.conditions)}")
+
+    def subset(self, names) -> "Suite":
+        """The suite restricted to the named conditions (in the file's order)."""
+        names = list(names)
+        for n in names:
+            self.condition(n)
+        return dataclasses.replace(self, conditions=tuple(c for c in self.conditions if c.name in names))
+
+    def all_seeds(self) -> set[int]:
+        return {s for c in self.conditions for s in c.seeds}
+
+
+def suite_names() -> list[str]:
+    """Names of the suites shipped with the package."""
+    return sorted(p.stem for p in SUITES_DIR.glob("*.yaml"))
+
+
+def _path_of(name_or_path: str | os.PathLike) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists() or os.sep in str(name_or_path):
+        if not p.is_file():
+            raise SuiteError(f"suite file not found: {p}")
+        return p
+    shipped = SUITES_DIR / f"{name_or_path}.yaml"
+    if not shipped.is_file():
+        raise SuiteError(f"unknown suite {str(name_or_path)!r}: shipped suites are {', '.join(suite_names())}; "
+                         "or pass the path of a .yaml file")
+    return shipped
+
+
+def _int(value, where: str, lo: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SuiteError(f"{where}: expected an integer, got {value!r}")
+    if lo is not None and value < lo:
+        raise SuiteError(f"{where}: must be >= {lo}, got {value}")
+    return value
+
+
+def _ramp_profile(ramp, where: str, env_id: str, env_kwargs: dict):
+    """``speed_ramp: {start_m_s, rate_m_s2}`` as the env's piecewise-linear speed profile."""
+    import gymnasium as gym
+
+    if not isinstance(ramp, dict):
+        raise SuiteError(f"{where}: expected a mapping with start_m_s and rate_m_s2, got {ramp!r}")
+    unknown = set(ramp) - _RAMP_KEYS
+    missing = _RAMP_KEYS - set(ramp)
+    if unknown or missing:
+        raise SuiteError(f"{where}: keys must be exactly start_m_s and rate_m_s2 (unknown: {sorted(unknown)}, "
+                         f"missing: {sorted(missing)})")
+    start, rate = ramp["start_m_s"], ramp["rate_m_s2"]
+    if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start) or start <= 0:
+        raise SuiteError(f"{where}.start_m_s: expected a speed > 0 [m/s], got {start!r}")
+    probe_kw = {k: v for k, v in env_kwargs.items() if k != "speed_profile"}
+    try:
+        env = gym.make(env_id, **probe_kw)
+    except (TypeError, ValueError) as e:
+        raise SuiteError(f"{where}: the condition's env does not build: {e}") from None
+    try:
+        core = env.unwrapped.core
+        a_max = float(core.max_acceleration_m_s2)
+        episode_s = float(core.episode_s)
+    finally:
+        env.close()
+    if isinstance(rate, str):
+        if rate.strip() not in ("max", "-max", "+max"):
+            raise SuiteError(f"{where}.rate_m_s2: a number [m/s²], 'max' or '-max', got {rate!r}")
+        # a hair inside the limit: the profile's slope is computed from its end points in floating point
+        rate = (-1.0 if rate.strip().startswith("-") else 1.0) * a_max * (1.0 - 1e-9)
+    elif isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate):
+        raise SuiteError(f"{where}.rate_m_s2: a number [m/s²], 'max' or '-max', got {rate!r}")
+    end = float(start) + float(rate) * episode_s
+    if end <= 0:
+        raise SuiteError(f"{where}: the pod would stop within the episode ({start} m/s at {rate} m/s² for "
+                         f"{episode_s} s)")
+    return [[0.0, episode_s], [float(start), end]]
+
+
+def _condition(raw, k: int, top: dict, where: str, env_id: str, taken_names: set) -> Condition:
+    cw = f"{where}: conditions[{k}]"
+    if not isinstance(raw, dict):
+        raise SuiteError(f"{cw}: expected a mapping with at least a name, got {raw!r}")
+    unknown = set(raw) - _CONDITION_KEYS
+    if unknown:
+        raise SuiteError(f"{cw}: unknown key(s) {sorted(unknown)}; accepted: {sorted(_CONDITION_KEYS)}")
+    name = raw.get("name")
+    if not isinstance(name, str) or not name.strip() or any(ch in name for ch in "/\\ \t\n|"):
+        raise SuiteError(f"{cw}.name: a non-empty name without spaces, slashes or '|', got {name!r}")
+    if name in taken_names:
+        raise SuiteError(f"{cw}.name: {name!r} is used twice")
+    taken_names.add(name)
+    cw = f"{where}: condition {name!r}"
+    env = raw.get("env") or {}
+    if not isinstance(env, dict):
+        raise SuiteError(f"{cw}.env: expected a mapping of env arguments, got {env!r}")
+    env = dict(env)
+    for bad in ("render_mode", "max_episode_steps"):
+        if bad in env:
+            raise SuiteError(f"{cw}.env: {bad} cannot be set by a suite")
+    if "scenario" in raw:
+        if "scenario" in env and env["scenario"] != raw["scenario"]:
+            raise SuiteError(f"{cw}: scenario given twice ({raw['scenario']!r} and env.scenario {env['scenario']!r})")
+        env["scenario"] = raw["scenario"]
+    if "speed_ramp" in raw:
+        if "speed_profile" in env:
+            raise SuiteError(f"{cw}: give speed_ramp or env.speed_profile, not both")
+        env["speed_profile"] = _ramp_profile(raw["speed_ramp"], f"{cw}.speed_ramp", env_id, env)
+    if "seeds" in raw:
+        seeds = raw["seeds"]
+        if not isinstance(seeds, list) or not seeds:
+            raise SuiteError(f"{cw}.seeds: expected a non-empty list of integers, got {seeds!r}")
+        seeds = [_int(s, f"{cw}.seeds", 0) for s in seeds]
+    else:
+        n = top["seeds_per_condition"]
+        seeds = [top["seed_base"] + top["seed_stride"] * k + i for i in range(n)]
+    if len(set(seeds)) != len(seeds):
+        raise SuiteError(f"{cw}.seeds: a seed is repeated")
+    if len(seeds) > MAX_SEEDS_PER_CONDITION:
+        raise SuiteError(f"{cw}.seeds: at most {MAX_SEEDS_PER_CONDITION} seeds per condition, got {len(seeds)}")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise SuiteError(f"{cw}.description: expected text, got {description!r}")
+    return Condition(name=name, env_kwargs=env, seeds=tuple(seeds), description=description)
+
+
+def load_suite(name_or_path: str | os.PathLike, check_envs: bool = True) -> Suite:
+    """A shipped suite by name (``"standard"``) or a YAML file by path; :class:`SuiteError` on a bad file.
+
+    ``check_envs``: build every condition's env once (its arguments' own errors, with the
+    condition named). The controllers named as zero and references are checked by the caller
+    (they live in :mod:`hyperloop_env.plugins`).
+    """
+    import yaml
+
+    path = _path_of(name_or_path)
+    where = str(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as e:
+        raise SuiteError(f"{where}: cannot read: {e}") from None
+    except yaml.YAMLError as e:
+        raise SuiteError(f"{where}: not valid YAML: {e}") from None
+    if not isinstance(data, dict):
+        raise SuiteError(f"{where}: expected a mapping at the top (name, conditions, ...), got {type(data).__name__}")
+    unknown = set(data) - _TOP_KEYS
+    if unknown:
+        raise SuiteError(f"{where}: unknown key(s) {sorted(unknown)}; accepted: {sorted(_TOP_KEYS)}")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise SuiteError(f"{where}: name: expected text, got {name!r}")
+    env_id = data.get("env_id", POD_ID)
+    import gymnasium as gym
+
+    import hyperloop_env  # noqa: F401  (registers the ids)
+
+    if env_id not in gym.registry:
+        raise SuiteError(f"{where}: env_id {env_id!r} is not registered")
+    zero = data.get("zero", "passive")
+    refs = data.get("references", ["lqr", "lqg", "preview_lqr", "mpc"])
+    if not isinstance(zero, str) or not zero:
+        raise SuiteError(f"{where}: zero: expected a controller name, got {zero!r}")
+    if isinstance(refs, str) or not isinstance(refs, list) or not refs or not all(isinstance(r, str) for r in refs):
+        raise SuiteError(f"{where}: references: expected a non-empty list of controller names, got {refs!r}")
+    if zero in refs:
+        raise SuiteError(f"{where}: the zero controller {zero!r} cannot also be a reference")
+    top = {"seeds_per_condition": _int(data.get("seeds_per_condition", 5), f"{where}: seeds_per_condition", 1),
+           "seed_base": _int(data.get("seed_base", 3_000_000), f"{where}: seed_base", 0),
+           "seed_stride": _int(data.get("seed_stride", 1000), f"{where}: seed_stride", 1)}
+    if top["seeds_per_condition"] > MAX_SEEDS_PER_CONDITION:
+        raise SuiteError(f"{where}: seeds_per_condition: at most {MAX_SEEDS_PER_CONDITION}")
+    raw_conditions = data.get("conditions")
+    if not isinstance(raw_conditions, list) or not raw_conditions:
+        raise SuiteError(f"{where}: conditions: expected a non-empty list")
+    taken: set = set()
+    conditions = [_condition(raw, k, top, where, env_id, taken) for k, raw in enumerate(raw_conditions)]
+    seen: dict[int, str] = {}
+    for c in conditions:
+        for s in c.seeds:
+            if s in seen:
+                raise SuiteError(f"{where}: seed {s} is used by conditions {seen[s]!r} and {c.name!r}; each "
+                                 "condition needs its own seeds")
+            seen[s] = c.name
+    if check_envs:
+        for c in conditions:
+            try:
+                gym.make(env_id, **c.env_kwargs).close()
+            except (TypeError, ValueError) as e:
+                raise SuiteError(f"{where}: condition {c.name!r}: its env arguments do not fit {env_id}: {e}") from None
+    version = data.get("version", 1)
+    description = data.get("description", "")
+    return Suite(name=name, env_id=env_id, zero=zero, references=tuple(refs), conditions=tuple(conditions),
+                 source=where, description=description if isinstance(description, str) else "",
+                 version=version if isinstance(version, int) else 1)
+
+
+# --------------------------------------------------------------------------- running a suite
+
+
+def check_controllers(suite: Suite, names) -> list[str]:
+    """The controllers to evaluate: ``names`` plus the suite's zero and references (which the scores need)."""
+    from . import plugins
+
+    out = list(dict.fromkeys([suite.zero, *suite.references, *names]))
+    for n in out:
+        plugins.controller_entry(n)  # ValueError naming the registered ones
+    return out
+
+
+def out_of_distribution_reasons(suite: Suite, model_path: str, options: dict | None = None) -> dict:
+    """``{condition: [reasons]}`` for a model (its loader's ``out_of_distribution``; empty lists if it has none)."""
+    import warnings
+
+    from .benchmark import load_model_policy
+
+    out = {}
+    for c in suite.conditions:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # one summary per model instead of a warning per condition
+            policy = load_model_policy(model_path, suite.env_id, c.rollout_kwargs(), **dict(options or {}))
+        check = getattr(policy, "out_of_distribution", None)
+        out[c.name] = list(check(suite.env_id, dict(c.env_kwargs))) if callable(check) else []
+    return out
+
+
+def run_suite(suite: Suite, controllers, models: dict | None = None, backend: str = "serial",
+              address: str | None = None, max_workers: int | None = None, out_dir=None, overwrite: bool = False,
+              progress: bool = True, bootstrap_reps: int = 2000, model_options: dict | None = None) -> dict:
+    """Every controller and model in every condition of ``suite``; scores, aggregates and the leaderboard.
+
+    ``controllers``: baseline names (the suite's zero and references are added).
+    ``models``: ``{row name: path of a model zip}``, loaded per condition with that condition's
+    env arguments (in the worker on the parallel backends). ``out_dir``: where the leaderboard
+    goes (checked before any work; see :mod:`hyperloop_env.outdir`). Returns the leaderboard dict.
+    """
+    import time
+
+    from . import leaderboard, scores
+    from .benchmark import BACKENDS, ModelSpec, _progress, map_pairs
+    from .outdir import OutputDir
+
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    names = check_controllers(suite, controllers)
+    models = dict(models or {})
+    for row in models:
+        if row in names:
+            raise ValueError(f"two rows are named {row!r}: name the model with NAME=PATH")
+    od = None
+    if out_dir is not None:
+        od = out_dir if isinstance(out_dir, OutputDir) else OutputDir(out_dir, "suite", overwrite=overwrite)
+        od.check()
+    opts = tuple(sorted(dict(model_options or {}).items()))
+    ood = {row: out_of_distribution_reasons(suite, path, dict(opts)) for row, path in models.items()}
+    rows: dict = {n: n for n in names}
+    rows.update({row: ModelSpec(str(Path(path).resolve()), opts) for row, path in models.items()})
+    args, order = [], []
+    for c in suite.conditions:
+        for row, pol in rows.items():
+            args.append((pol, row, suite.env_id, c.rollout_kwargs(), c.scenario, list(c.seeds), None))
+            order.append(c.name)
+    with contextlib.ExitStack() as stack:
+        if od is not None and not isinstance(out_dir, OutputDir):
+            stack.enter_context(od)  # the lock, held while the suite runs
+        bar = _progress(len(args), progress)
+        t0 = time.perf_counter()
+        results = map_pairs(args, backend, address, max_workers, bar)
+        elapsed = time.perf_counter() - t0
+        if bar is not None:
+            bar.close()
+        metrics, records = [], []
+        for cond, (ms, recs) in zip(order, results):
+            for m in ms:
+                m.scenario = cond  # the condition's name is the evaluator's scenario label from here on
+            for r in recs:
+                r.scenario = cond
+            metrics.extend(ms)
+            records.extend(recs)
+        table = scores.score_table(metrics, [c.name for c in suite.conditions], suite.zero, suite.references)
+        agg = scores.aggregate(table, reps=bootstrap_reps)
+        prof = scores.performance_profiles(table)
+        board = leaderboard.build(suite, table, agg, prof, metrics, ood=ood, elapsed_s=elapsed, backend=backend,
+                                  models={row: str(path) for row, path in models.items()})
+        if od is not None:
+            od.stage(lambda d: leaderboard.write(d, board, metrics, records))
+    return board

@@ -1,0 +1,225 @@
+"""Suites (hyperloop_env.suite), normalised scores (hyperloop_env.scores) and the leaderboard."""
+
+from __future__ import annotations
+
+import json
+import math
+import types
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hyperloop_env
+from hyperloop_env import benchmark, scores
+from hyperloop_env.suite import SuiteError, load_suite
+
+REQUIRED = ["nominal", "speed_50", "speed_100", "speed_250", "roughness_x0.5", "roughness_x2", "roughness_x4",
+            "randomized_20pct", "sensor_noise_x10", "sensor_delay_1", "sensor_delay_4", "actuator_force_-20pct",
+            "flat_track", "accelerating", "braking", "step_1mm", "bump_5mm", "white_noise_1mm", "combined_sines"]
+
+
+@pytest.fixture(scope="module")
+def standard():
+    return load_suite("standard")
+
+
+def test_standard_suite_has_the_conditions_and_held_out_seeds(standard):
+    names = [c.name for c in standard.conditions]
+    assert names == REQUIRED
+    seeds = [s for c in standard.conditions for s in c.seeds]
+    assert len(seeds) == len(set(seeds)) == 5 * len(REQUIRED)
+    # training draws below 1_000_000, in-training evaluation from 1_000_000, the README table 1_000_100-104
+    assert min(seeds) >= 2_000_000
+    assert standard.zero == "passive" and set(standard.references) == {"lqr", "lqg", "preview_lqr", "mpc"}
+    assert standard.condition("flat_track").env_kwargs == {"roughness_A_m": 0.0}
+    assert standard.condition("step_1mm").scenario == "step_1mm"
+    assert standard.condition("actuator_force_-20pct").env_kwargs["actuators"]["physical_force_limit_N"] == 4000.0
+
+
+def test_speed_ramps_run_at_the_largest_rate_the_env_accepts(standard):
+    env = gym.make(hyperloop_env.POD_ID)
+    a_max = env.unwrapped.core.max_acceleration_m_s2
+    env.close()
+    for name, sign in (("accelerating", 1.0), ("braking", -1.0)):
+        (t0, t1), (v0, v1) = standard.condition(name).env_kwargs["speed_profile"]
+        rate = (v1 - v0) / (t1 - t0)
+        assert rate == pytest.approx(sign * a_max, rel=1e-6)
+        env = gym.make(hyperloop_env.POD_ID, **standard.condition(name).env_kwargs)  # accepted
+        env.close()
+    with pytest.raises(ValueError, match="beyond the pod.s limit"):
+        gym.make(hyperloop_env.POD_ID, speed_profile=[[0.0, 5.0], [150.0, 150.0 + 5.0 * a_max * 1.01]])
+
+
+def _write(tmp_path, text: str):
+    p = tmp_path / "mine.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, match", [
+    ("name: x\nconditions: [{name: a, colour: red}]\n", "unknown key.*colour"),
+    ("name: x\nconditions: [{name: a}, {name: a}]\n", "'a' is used twice"),
+    ("name: x\nconditions: [{name: a, seeds: [1, 2]}, {name: b, seeds: [2, 3]}]\n", "seed 2 is used by"),
+    ("name: x\nconditions: [{name: a, env: {speed_m_s: -5}}]\n", "condition 'a'.*speed"),
+    ("name: x\nconditions: [{name: a, env: {warp: 9}}]\n", "condition 'a'.*warp"),
+    ("name: x\nconditions: [{name: a, speed_ramp: {start_m_s: 150, rate_m_s2: fast}}]\n", "rate_m_s2"),
+    ("name: x\nconditions: [{name: a, seeds: []}]\n", "seeds"),
+    ("name: x\nzero: passive\nreferences: [passive]\nconditions: [{name: a}]\n", "cannot also be a reference"),
+    ("name: x\ncolour: red\nconditions: [{name: a}]\n", "unknown key.*colour"),
+    ("- just\n- a list\n", "mapping at the top"),
+    ("name: x\nconditions: [{name: 'a b'}]\n", "without spaces"),
+    ("name: x\nseeds_per_condition: 0\nconditions: [{name: a}]\n", "seeds_per_condition"),
+])
+def test_bad_suite_files_are_refused_with_the_key_named(tmp_path, text, match):
+    p = _write(tmp_path, text)
+    with pytest.raises(SuiteError, match=match) as e:
+        load_suite(p)
+    assert str(p) in str(e.value)
+
+
+def test_unknown_suite_name_lists_the_shipped_ones():
+    with pytest.raises(SuiteError, match="standard"):
+        load_suite("no_such_suite")
+    with pytest.raises(SuiteError, match="not found"):
+        load_suite("/nonexistent/x.yaml")
+
+
+def _m(ctrl, cond, seed, wk, termination="time_limit"):
+    return types.SimpleNamespace(controller=ctrl, scenario=cond, seed=seed, wk_rms_m_s2=wk, termination=termination)
+
+
+def _metrics():
+    out = []
+    for k, (cond, P, B) in enumerate((("c1", 2.0, 0.5), ("c2", 1.0, 0.2))):
+        for i in range(4):
+            d = 0.01 * (i - 1.5)
+            out += [_m("passive", cond, i, P + d), _m("ref_a", cond, i, B + d), _m("ref_b", cond, i, B + 0.3 + d),
+                    _m("x", cond, i, (P + B) / 2 + d)]
+    return out
+
+
+def test_scores_are_zero_for_the_zero_and_one_for_the_best_reference():
+    t = scores.score_table(_metrics(), ["c1", "c2"], "passive", ["ref_a", "ref_b"])
+    for c in ("c1", "c2"):
+        assert t["conditions"][c]["best_reference"] == "ref_a"
+        assert np.mean(t["scores"]["passive"][c]) == pytest.approx(0.0, abs=1e-12)
+        assert np.mean(t["scores"]["ref_a"][c]) == pytest.approx(1.0, abs=1e-12)
+        assert np.mean(t["scores"]["x"][c]) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_an_early_end_is_a_failure_and_a_failing_reference_is_not_the_best():
+    ms = _metrics()
+    ms = [(_m(m.controller, m.scenario, m.seed, 0.01, "contact") if (m.controller, m.scenario, m.seed) ==
+           ("x", "c1", 0) else m) for m in ms]
+    # ref_a ends one episode early in c2: ref_b (no early end) is c2's best
+    ms = [(_m(m.controller, m.scenario, m.seed, m.wk_rms_m_s2, "travel_limit") if (m.controller, m.scenario,
+           m.seed) == ("ref_a", "c2", 3) else m) for m in ms]
+    t = scores.score_table(ms, ["c1", "c2"], "passive", ["ref_a", "ref_b"])
+    assert t["scores"]["x"]["c1"][0] == scores.FAILURE_SCORE  # a tiny Wk does not save a truncated episode
+    assert t["failures"]["x"]["c1"] == 1
+    assert t["conditions"]["c2"]["best_reference"] == "ref_b"
+    assert t["scores"]["ref_a"]["c2"][3] == scores.FAILURE_SCORE
+    worse = [_m("y", "c1", i, 50.0) for i in range(4)]
+    t = scores.score_table(ms + worse, ["c1"], "passive", ["ref_a", "ref_b"])
+    assert t["scores"]["y"]["c1"] == [scores.FAILURE_SCORE] * 4  # clipped at the floor
+
+
+def test_a_condition_without_comfort_to_gain_is_not_scored():
+    ms = [_m("passive", "flat", i, 1e-16) for i in range(3)] + [_m("ref_a", "flat", i, 1e-17) for i in range(3)]
+    t = scores.score_table(ms, ["flat"], "passive", ["ref_a"])
+    assert not t["conditions"]["flat"]["scored"]
+    assert "nothing to gain" in t["conditions"]["flat"]["why_not"]
+    assert "flat" not in t["scores"]["ref_a"]
+
+
+def test_aggregates_come_from_rliable_with_stratified_bootstrap_intervals():
+    t = scores.score_table(_metrics(), ["c1", "c2"], "passive", ["ref_a", "ref_b"])
+    agg = scores.aggregate(t, reps=300)
+    assert agg["ref_a"]["iqm"]["value"] == pytest.approx(1.0, abs=0.02)
+    assert agg["passive"]["iqm"]["value"] == pytest.approx(0.0, abs=0.02)
+    for ctrl in agg:
+        for key in scores.AGGREGATES:
+            a = agg[ctrl][key]
+            assert a["low"] <= a["value"] + 1e-9 and a["value"] <= a["high"] + 1e-9
+    assert agg["ref_a"]["optimality_gap"]["value"] == pytest.approx(0.0, abs=0.02)
+    assert scores.aggregate(t, reps=300) == agg  # the bootstrap is seeded
+    prof = scores.performance_profiles(t, reps=100)
+    frac = np.array(prof["profiles"]["x"]["fraction"])
+    assert np.all(np.diff(frac) <= 1e-12)  # a survival function
+    taus = np.array(prof["taus"])
+    assert frac[np.searchsorted(taus, 0.25)] == 1.0 and frac[np.searchsorted(taus, 0.75)] == 0.0
+
+
+def test_format_interval_rounds_to_the_interval():
+    from hyperloop_env.leaderboard import format_interval
+
+    assert format_interval(0.81234, 0.7712, 0.8534) == "0.81 [0.77, 0.85]"
+    assert format_interval(0.123, 0.123, 0.123) == "0.123"
+    assert format_interval(12.345, 11.0, 13.9) == "12 [11, 14]"
+    assert format_interval(0.9901, 0.9803, 1.0024) == "0.99 [0.98, 1.00]"
+    assert format_interval(math.nan, 0, 1) == "–"
+
+
+SMALL = """name: small
+zero: passive
+references: [lqr]
+seeds_per_condition: 2
+seed_base: 4000000
+conditions:
+  - name: nominal
+  - name: fast
+    env: {speed_m_s: 250.0}
+  - name: step
+    scenario: step_1mm
+"""
+
+
+def test_suite_cli_writes_a_leaderboard(tmp_path):
+    suite = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    rc = benchmark.main(["--suite", str(suite), "--controllers", "lead_pd", "--out", str(out), "--no-progress",
+                         "--bootstrap-reps", "200"])
+    assert rc == 0
+    board = json.loads((out / "leaderboard.json").read_text())
+    names = [r["controller"] for r in board["rows"]]
+    assert set(names) == {"passive", "lqr", "lead_pd"}
+    assert names[0] == "lqr"  # the reference scores 1, passive 0, lead_pd between
+    rows = {r["controller"]: r for r in board["rows"]}
+    assert rows["lqr"]["iqm"]["value"] == pytest.approx(1.0, abs=1e-9)
+    assert 0.0 < rows["lead_pd"]["iqm"]["value"] < 1.0
+    assert rows["lead_pd"]["beats_lead_pd_in"] is None and len(rows["lqr"]["beats_lead_pd_in"]) == 3
+    md = (out / "leaderboard.md").read_text()
+    assert md.startswith("# Leaderboard") and "Highest IQM score: **lqr**" in md
+    for fig in ("suite_aggregates", "suite_profiles", "suite_condition_scores"):
+        assert (out / "figures" / f"{fig}.png").stat().st_size > 10_000
+    assert (out / "report.md").is_file() and (out / "scores.csv").is_file()
+    seeds = {c["name"]: c["seeds"] for c in board["suite"]["conditions"]}
+    assert seeds == {"nominal": [4000000, 4000001], "fast": [4001000, 4001001], "step": [4002000, 4002001]}
+    # a directory holding files it did not write is refused before any work, and left as it was
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    assert benchmark.main(["--suite", str(suite), "--controllers", "", "--out", str(foreign), "--no-progress"]) == 2
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--scenarios", "roughness"], "--scenarios cannot be combined with --suite"),
+    (["--seeds", "3"], "--seeds cannot be combined"),
+    (["--conditions", "nope"], "no condition 'nope'"),
+    (["--controllers", "no_such"], "no_such"),
+])
+def test_suite_cli_refuses_bad_combinations_before_work(tmp_path, capsys, extra, match):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        benchmark.main(["--suite", "standard", "--out", str(out), "--no-progress", *extra])
+    assert e.value.code == 2
+    assert match in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_conditions_flag_needs_a_suite(capsys):
+    with pytest.raises(SystemExit):
+        benchmark.main(["--conditions", "nominal"])
+    assert "--conditions needs --suite" in capsys.readouterr().err
