@@ -202,6 +202,12 @@ def _env_kwargs_check(v, hp, algo):
     return v
 
 
+def _suite_check(v, hp, algo):
+    if not isinstance(v, str) or not v:
+        raise _Bad("a suite name such as 'standard' or the path of a suite YAML file")
+    return v
+
+
 def _conditions_check(v, hp, algo):
     if v is None:
         return None
@@ -238,6 +244,7 @@ CHECKS = {
     "residual_scale": _float_check(0.0),
     "env_kwargs": _env_kwargs_check,
     "conditions": _conditions_check,
+    "benchmark_suite": _optional(_suite_check),
     "condition_group_size": _int_check(1),
     "eval_freq": _int_check(0),
     "eval_seeds": _seeds_check,

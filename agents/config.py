@@ -81,6 +81,7 @@ TRAINING_KEYS: dict[str, Any] = {
     "eval_scenarios": ["roughness"],
     "checkpoint_freq": 10_000,  # env steps between checkpoints (0 = off)
     "benchmark_seeds": 5,  # final benchmark: N seeds from 1_000_000, or a list
+    "benchmark_suite": None,  # final benchmark on a suite instead ("standard"): the leaderboard in the run directory
     "benchmark_scenarios": ["roughness", "bump_5mm", "step_1mm", "white_noise_1mm", "combined_sines"],
     "noise_type": None,  # action noise for SAC/TD3: "normal" or "ornstein-uhlenbeck"
     "noise_std": 0.1,

@@ -60,6 +60,49 @@ def run_final_benchmark(agent_name: str, agent_policy, env_id: str, hp: dict, se
         raise CLIError(str(e), code=1) from None
 
 
+def run_final_suite(agent_name: str, model_path: Path, hp: dict, od: OutputDir, progress: bool = True) -> dict | None:
+    """The saved model beside the classical controllers on the suite ``hp["benchmark_suite"]``: the
+    leaderboard (and the per-condition report) is staged into the run directory ``od``, with the
+    learning curve of ``evaluations.csv`` (figures/learning_curve.png)."""
+    from hyperloop_env import suite as suite_mod
+
+    try:
+        s = suite_mod.load_suite(hp["benchmark_suite"])
+    except suite_mod.SuiteError as e:
+        raise CLIError(f"benchmark_suite: {e}", code=1) from None
+    print(f"benchmark: suite {s.name} ({len(s.conditions)} conditions x {len(s.conditions[0].seeds)} held-out "
+          f"seeds): {agent_name} beside {', '.join(BASELINES)}", flush=True)
+    try:
+        board = suite_mod.run_suite(s, list(BASELINES), {agent_name: str(model_path)}, out_dir=od, progress=progress)
+    except OutputDirError as e:
+        raise CLIError(str(e), code=1) from None
+    _learning_curve(od, model_path.parent / "evaluations.csv", board)
+    print("\n".join(board["finding"]))
+    print(f"wrote {model_path.parent / 'leaderboard.md'}, leaderboard.json, report.md")
+    return board
+
+
+def _learning_curve(od: OutputDir, csv_path: Path, board: dict) -> None:
+    """figures/learning_curve.png from the in-training evaluations (when the report module can draw it)."""
+    from hyperloop_env import report
+
+    plot = getattr(report, "plot_learning_curve", None)
+    if plot is None or not csv_path.is_file():
+        return
+    nominal = board["condition_wk_rms_m_s2"]
+    lines = {name: per["nominal"] for name, per in nominal.items()
+             if "nominal" in per and name in ("passive", "lead_pd", "lqg", "mpc")}
+
+    def build(d: Path):
+        (d / "figures").mkdir(exist_ok=True)
+        plot(csv_path, d / "figures" / "learning_curve.png", baselines=lines)
+
+    try:
+        od.stage(build)
+    except (OSError, ValueError) as e:  # a figure must not cost the run its leaderboard
+        _warn(f"no learning-curve figure: {type(e).__name__}: {e}")
+
+
 def _print_summary(result: dict, agent_name: str):
     summ = result.get("summary", {})
     lines = []

@@ -27,7 +27,7 @@ from .checkpoints import (FORMAT, Checkpoint, atomic_write, atomic_write_text, c
                           steps_of)
 from .common import EXIT_INTERRUPTED, CLIError, _warn
 from .envs import make_train_env, resolve_env_id
-from .evaluation import _benchmark_module, _print_summary, run_final_benchmark
+from .evaluation import _benchmark_module, _print_summary, run_final_benchmark, run_final_suite
 from .rundir import (_read_json, _read_run, _update_run_json, _versions, _write_config, check_new_run, check_run_dir,
                      new_format, open_new_run, open_run, record_tree)
 from .prepare import RunSettings, build_model, check_run, resolve_new_run
@@ -475,6 +475,9 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
         scenarios = args.scenarios or hp["benchmark_scenarios"]
         agent = algo + ("_residual" if hp["residual"] else "")
         meta = _read_json(run_dir / "run.json")
+        if hp.get("benchmark_suite") and not (args.eval_seeds or args.scenarios):
+            run_final_suite(agent, run_dir / "model.zip", hp, od, progress=not args.no_progress)
+            return 0
         result = run_final_benchmark(agent, policy, env_id, hp, seeds, scenarios, od,
                                      meta.get("training_seeds") or s.training_seeds, progress=not args.no_progress,
                                      training_seeds_complete="training_seeds" in meta)
