@@ -1,112 +1,360 @@
-"""Benchmark report: figures and Markdown from evaluator results (no metric is computed here)."""
+"""Benchmark report: the finding, figures and Markdown from evaluator results.
+
+The metrics come from :mod:`hyperloop_env.evaluation`; this module picks, compares and
+rounds them (pure functions: :func:`format_ci`, :func:`compute_finding`,
+:func:`finding_lines`, :func:`summary_table_lines`, :func:`psd_ylim`, :func:`episode_limits`,
+:func:`read_evaluations`) and draws them (the ``plot_*`` functions, which compute nothing
+that is not also available without matplotlib).
+
+Layout of report.md (:func:`write_markdown`): the finding in a few sentences, one
+headline figure (Wk RMS per controller and scenario), one compact table, then the
+per-scenario details (the full metrics table, the PSD and time-response figures), the
+per-seed spread and the definitions. :func:`write_report` draws every figure and writes
+report.md into a benchmark's output directory.
+"""
 
 from __future__ import annotations
 
+import csv
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import criteria
 
+#: the band over which the evaluator compares the PSD with the UTACV curve (``episode_metrics``' ``band_hz``)
+ASSESSMENT_BAND_HZ = (0.5, 20.0)
+#: a CI half width at or below this fraction of |mean| is rounding noise (identical seeds), not a spread
+NEGLIGIBLE_CI = 1e-6
+#: the finding names controllers whose actuator sits at its bound at least this share of the time
+SATURATION_NOTE = 0.10
+#: the finding names controllers with at least this many times the comparison's PSD power above the band
+HIGH_FREQUENCY_NOTE = 10.0
+DPI = 150
+REFERENCE_COLOR = "0.35"  # the reference's own colour
+BEHIND_COLOR = "0.7"  # the reference drawn behind another controller
+LIMIT_COLOR = "tab:red"
 
-def _plt():
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+# --------------------------------------------------------------------------- numbers
 
 
-def _fmt(entry, key, scale=1.0, digits=3):
-    v = entry[key]
-    m, h = v["mean"] * scale, v["ci95"] * scale
+def _fixed(x: float, decimals: int, signed: bool = False) -> str:
+    """``x`` rounded to ``decimals`` (negative: to tens, hundreds, ...), without a "-0"."""
+    if decimals < 0:
+        x, decimals = round(x, decimals), 0
+    s = f"{x:{'+' if signed else ''}.{decimals}f}"
+    if float(s) == 0.0:
+        s = s.lstrip("+-")
+    return s
+
+
+def _significant(x: float, digits: int = 3, signed: bool = False) -> str:
+    """``x`` to ``digits`` significant digits: fixed point for 1e-3 <= |x| < 1e5, else ``1.23e-7``."""
+    if x == 0:
+        return "0"
+    e = math.floor(math.log10(abs(x)))
+    if abs(round(x, digits - 1 - e)) >= 10.0 ** (e + 1):  # 0.09996 -> 0.100: one decade up
+        e += 1
+    if -3 <= e < 5:
+        return _fixed(x, digits - 1 - e, signed)
+    return f"{_fixed(x / 10.0**e, digits - 1, signed)}e{e}"
+
+
+def format_ci(mean, half_width=math.nan, signed: bool = False) -> str:
+    """``mean ± half_width`` with the mean rounded to the CI: two significant digits of the CI.
+
+    * The CI is rounded to two significant digits and the mean to the same decimal:
+      ``format_ci(2.1234, 0.334)`` is ``"2.12 ± 0.33"``, ``format_ci(692.3, 230.1)`` is ``"690 ± 230"``.
+    * No CI (NaN: one seed) or a negligible one (at most :data:`NEGLIGIBLE_CI` x |mean|, as
+      identical seeds of a deterministic scenario give): the mean to 3 significant digits
+      and no "±": ``format_ci(0.123, 1.9e-17)`` is ``"0.123"``.
+    * Magnitudes below 1e-3 or from 1e5 share one exponent: ``"(1.230 ± 0.045)e-7"``.
+    * A NaN or infinite mean is ``"n/a"``. ``signed`` writes a "+" on positive means.
+    """
+    m = math.nan if mean is None else float(mean)
+    h = math.nan if half_width is None else abs(float(half_width))
     if not math.isfinite(m):
         return "n/a"
-    if not math.isfinite(h):
-        return f"{m:.{digits}g}"
-    return f"{m:.{digits}g} ± {h:.2g}"
+    if not math.isfinite(h) or h <= NEGLIGIBLE_CI * abs(m):
+        return _significant(m, 3, signed)
+    h = float(f"{h:.2g}")
+    decimals = 1 - math.floor(math.log10(h))
+    e = math.floor(math.log10(max(abs(m), h)))
+    if -3 <= e < 5:
+        return f"{_fixed(m, decimals, signed)} ± {_fixed(h, decimals)}"
+    d = decimals + e
+    return f"({_fixed(m / 10.0**e, d, signed)} ± {_fixed(h / 10.0**e, d)})e{e}"
 
 
-def plot_psds(metrics, scenario, path, curve=None):
-    """Mean (over seeds) body-acceleration PSD of each controller against UTACV."""
-    plt = _plt()
-    curve = curve or criteria.utacv_curve()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+def _num(x) -> float:
+    """A summary value as a float: None (JSON's null for NaN) is NaN."""
+    return math.nan if x is None else float(x)
+
+
+def _fmt(entry, key, scale=1.0):
+    v = entry[key]
+    return format_ci(_num(v["mean"]) * scale, _num(v["ci95"]) * scale)
+
+
+def _ended(entry) -> int:
+    return int(entry.get("terminations", entry.get("contacts", 0)))
+
+
+def relative_to_reference(summary: dict, controller: str, scenario: str, reference: str | None,
+                          key: str = "wk_rms_m_s2") -> tuple[float, float] | None:
+    """(relative difference, its CI half width) of ``controller`` against ``reference`` on the same seeds.
+
+    From the summary's paired differences: ``mean(a - b) / |mean(b)|`` and the paired CI
+    half width over the same ``|mean(b)|``. None without a reference or a paired difference.
+    """
+    if reference is None or controller == reference:
+        return None
+    d = summary.get(controller, {}).get(scenario, {}).get(f"vs_{reference}", {}).get(key)
+    ref = summary.get(reference, {}).get(scenario, {}).get(key)
+    if not d or not ref:
+        return None
+    base = abs(_num(ref["mean"]))
+    half = _num(d["ci95"]) / base if base > 0 else math.nan
+    return _num(d["relative_difference"]), half
+
+
+def format_relative(rel: tuple[float, float] | None) -> str:
+    """``(-0.4523, 0.031)`` -> ``"-45.2 ± 3.1 %"`` (rounded to the CI; ``"—"`` for None)."""
+    if rel is None or not math.isfinite(rel[0]):
+        return "—"
+    return f"{format_ci(100 * rel[0], 100 * rel[1], signed=True)} %"
+
+
+# --------------------------------------------------------------------------- the finding (pure)
+
+
+@dataclass(frozen=True)
+class ScenarioFinding:
+    """The lowest Wk RMS of one scenario among the controllers whose episodes all ran to the end."""
+
+    scenario: str
+    best: str | None  # None: no controller ran every episode to the end
+    best_wk: tuple[float, float] = (math.nan, math.nan)  # mean, CI half width [m/s²]
+    reference: str | None = None
+    reference_wk: tuple[float, float] | None = None
+    relative: tuple[float, float] | None = None  # best vs reference: (relative difference, CI half width)
+    lower_but_ended_early: tuple[str, ...] = ()  # lower Wk RMS than the best, over episodes that ended early
+    within_ci: tuple[str, ...] = ()  # others with no episode ended early whose mean lies within the best's CI
+    reference_ended_early: bool = False
+    evaluated: tuple[str, ...] = ()  # the controllers evaluated on this scenario
+    best_observes: str | None = None  # what the best controller observes (meta["observations"])
+
+
+@dataclass(frozen=True)
+class Finding:
+    """What a report opens with. Each list entry names a controller and a scenario."""
+
+    scenarios: tuple[ScenarioFinding, ...]
+    ended_early: tuple[tuple[str, str, int, int, str], ...] = ()  # controller, scenario, ended, seeds, reasons
+    utacv_exceeded: tuple[tuple[str, str, float, float], ...] = ()  # controller, scenario, worst ratio, at [Hz]
+    saturated: tuple[tuple[str, str, float], ...] = ()  # controller, scenario, fraction of steps at the bound
+    high_frequency: tuple[tuple[str, str, float, str], ...] = ()  # controller, scenario, power ratio, against
+    band_hz: tuple[float, float] = ASSESSMENT_BAND_HZ
+
+
+def mean_psds(metrics, scenario: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{controller: (frequencies [Hz], mean PSD over seeds [g²/Hz])} of ``scenario``, positive frequencies."""
     by_ctrl: dict[str, list] = {}
     for m in metrics:
         if m.scenario == scenario and m.psd_g2_per_hz is not None and m.psd_g2_per_hz.size:
             by_ctrl.setdefault(m.controller, []).append(m)
+    out = {}
     for ctrl, ms in by_ctrl.items():
         n = min(x.psd_g2_per_hz.size for x in ms)
-        f = ms[0].psd_frequencies_hz[:n]
+        f = np.asarray(ms[0].psd_frequencies_hz[:n], dtype=float)
         p = np.mean([x.psd_g2_per_hz[:n] for x in ms], axis=0)
         keep = f > 0
-        ax.loglog(f[keep], p[keep], label=ctrl)
-    ax.loglog(curve.frequencies_hz, curve.psd_limit_g2_per_hz, "k--", lw=2, label=curve.name)
-    ax.set_xlim(0.3, 100)
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("body acceleration PSD [g²/Hz]")
-    ax.set_title(f"Body acceleration PSD vs UTACV — {scenario}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+        out[ctrl] = (f[keep], p[keep])
+    return out
 
 
-def plot_time_responses(records, scenario, path):
-    """Body acceleration and suspension travel (front corner) of each controller, first seed."""
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    seen = set()
-    for r in records:
-        if r.scenario != scenario or r.controller in seen:
+def band_power(f: np.ndarray, p: np.ndarray, f_lo: float, f_hi: float = math.inf) -> float:
+    """Integral of the PSD ``p`` over ``f_lo <= f < f_hi`` (rectangle rule on the Welch bins) [g²]."""
+    if f.size < 2:
+        return math.nan
+    df = float(np.median(np.diff(f)))
+    sel = (f >= f_lo) & (f < f_hi)
+    return float(np.sum(p[sel]) * df) if sel.any() else math.nan
+
+
+def high_frequency_ratios(metrics, scenario: str, reference: str | None, f_lo: float = ASSESSMENT_BAND_HZ[1]
+                          ) -> dict[str, tuple[float, str]]:
+    """{controller: (PSD power above ``f_lo`` over the comparison's, comparison)}.
+
+    The comparison is the reference, or (without one) the median of the other controllers.
+    Above the criterion's band the UTACV ratio says nothing, yet there a controller that
+    feeds sensor noise to its actuator can stand out by orders of magnitude.
+    """
+    powers = {c: band_power(f, p, f_lo) for c, (f, p) in mean_psds(metrics, scenario).items()}
+    powers = {c: v for c, v in powers.items() if math.isfinite(v)}
+    out = {}
+    for ctrl, v in powers.items():
+        if reference is not None and reference in powers:
+            if ctrl == reference:
+                continue
+            base, against = powers[reference], reference
+        else:
+            others = [w for c, w in powers.items() if c != ctrl]
+            if not others:
+                continue
+            base, against = float(np.median(others)), "the median of the others"
+        if base > 0:
+            out[ctrl] = (v / base, against)
+    return out
+
+
+def compute_finding(summary: dict, meta: dict, reference: str | None, metrics=None) -> Finding:
+    """The report's finding from the summary (and, with ``metrics``, the termination reasons and the PSDs)."""
+    ctrls, scenarios = meta["controllers"], meta["scenarios"]
+    per_sc, ended, utacv, sat, hf = [], [], [], [], []
+    for sc in scenarios:
+        best = best_reference(summary, ctrls, sc)
+        evaluated = tuple(c for c in ctrls if sc in summary.get(c, {}))
+        if best is None:
+            per_sc.append(ScenarioFinding(sc, None, reference=reference, evaluated=evaluated))
             continue
-        seen.add(r.controller)
-        t = r.time_s
-        axes[0].plot(t, r.signals["body_acc_m_s2"][:, 0], lw=0.8, label=r.controller)
-        axes[1].plot(t, 1e3 * r.signals["suspension_travel_m"][:, 0], lw=0.8)
-        axes[2].plot(t, 1e3 * r.signals["air_gap_m"][:, 0], lw=0.8)
-    if records:
-        first = next((r for r in records if r.scenario == scenario), None)
-        if first is not None:
-            axes[1].set_title(f"seed {first.seed}", fontsize=8)
-    axes[0].set_ylabel("body acc. [m/s²]")
-    axes[1].set_ylabel("susp. travel [mm]")
-    axes[2].set_ylabel("air gap [mm]")
-    axes[2].set_xlabel("time [s]")
-    axes[0].set_title(f"Time response (front corner) — {scenario}")
-    axes[0].legend(fontsize=8, ncol=3)
-    for a in axes:
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+        name, wk = best
+        e = summary[name][sc]["wk_rms_m_s2"]
+        ref_e = summary.get(reference, {}).get(sc) if reference else None
+        entries = {c: summary[c][sc] for c in ctrls if sc in summary.get(c, {})}
+        lower = tuple(c for c, x in entries.items() if _ended(x) and x["wk_rms_m_s2"]["mean"] < wk)
+        half = _num(e["ci95"]) if math.isfinite(_num(e["ci95"])) else 0.0
+        within = tuple(c for c, x in entries.items() if c != name and not _ended(x) and not x.get("contacts")
+                       and half > NEGLIGIBLE_CI * abs(wk) and x["wk_rms_m_s2"]["mean"] <= wk + half)
+        per_sc.append(ScenarioFinding(
+            sc, name, (_num(e["mean"]), _num(e["ci95"])), reference,
+            (_num(ref_e["wk_rms_m_s2"]["mean"]), _num(ref_e["wk_rms_m_s2"]["ci95"])) if ref_e else None,
+            relative_to_reference(summary, name, sc, reference), lower, within,
+            bool(ref_e and _ended(ref_e)), evaluated, meta.get("observations", {}).get(name)))
+    reasons: dict[tuple[str, str], dict[str, int]] = {}
+    for m in metrics or ():
+        if m.termination not in (None, "time_limit"):
+            r = reasons.setdefault((m.controller, m.scenario), {})
+            r[m.termination] = r.get(m.termination, 0) + 1
+    for sc in scenarios:
+        for c in ctrls:
+            e = summary.get(c, {}).get(sc)
+            if e is None:
+                continue
+            n_end = _ended(e)
+            if n_end:
+                why = reasons.get((c, sc))
+                text = (", ".join(f"{k} {v}" if len(why) > 1 else k for k, v in sorted(why.items())) if why
+                        else (f"{e['contacts']} by contact" if e.get("contacts") else ""))
+                ended.append((c, sc, n_end, int(e["n_seeds"]), text))
+            ratio = _num(e.get("utacv_worst_ratio", {}).get("mean"))
+            if math.isfinite(ratio) and ratio > 1.0:
+                utacv.append((c, sc, ratio, _num(e.get("utacv_worst_frequency_hz", {}).get("mean"))))
+            frac = _num(e.get("actuator_saturation_fraction", {}).get("mean"))
+            if math.isfinite(frac) and frac >= SATURATION_NOTE:
+                sat.append((c, sc, frac))
+        if metrics is not None:
+            for c, (ratio, against) in high_frequency_ratios(metrics, sc, reference).items():
+                if ratio >= HIGH_FREQUENCY_NOTE:
+                    hf.append((c, sc, ratio, against))
+    return Finding(tuple(per_sc), tuple(ended), tuple(utacv), tuple(sat), tuple(hf))
 
 
-def plot_seed_spread(metrics, path, key="wk_rms_m_s2", label="Wk-weighted RMS body acc. [m/s²]"):
-    """Per-seed values of ``key`` for each controller, one panel per scenario."""
-    plt = _plt()
-    scenarios = sorted({m.scenario for m in metrics})
-    ctrls = list(dict.fromkeys(m.controller for m in metrics))
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(3.2 * len(scenarios), 3.8), squeeze=False)
-    for ax, sc in zip(axes[0], scenarios):
-        for j, c in enumerate(ctrls):
-            vals = [getattr(m, key) for m in metrics if m.scenario == sc and m.controller == c]
-            ax.scatter(np.full(len(vals), j) + np.linspace(-0.15, 0.15, len(vals)), vals, s=14)
-            if vals:
-                ax.hlines(np.mean(vals), j - 0.3, j + 0.3, color="k", lw=1)
-        ax.set_xticks(range(len(ctrls)))
-        ax.set_xticklabels(ctrls, rotation=45, ha="right", fontsize=8)
-        ax.set_title(sc, fontsize=9)
-        ax.grid(True, axis="y", alpha=0.3)
-    axes[0][0].set_ylabel(label)
-    fig.suptitle("Per-seed spread (bar = mean)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+def _list(items: list[str], limit: int = 6) -> str:
+    if len(items) > limit:
+        items = items[:limit] + [f"{len(items) - limit} more"]
+    return ", ".join(items[:-1]) + (" and " if len(items) > 1 else "") + items[-1]
+
+
+def _magnitude(x: float) -> str:
+    """A ratio for prose: 1.04x, 3.2x, 45x, 1,200x, 3e5x."""
+    if x < 10:
+        return f"{x:.3g}×"
+    if x < 1e4:
+        return f"{float(f'{x:.2g}'):,.0f}×"
+    mantissa, exponent = f"{x:.0e}".split("e")
+    return f"{mantissa}e{int(exponent)}×"
+
+
+def finding_lines(f: Finding) -> list[str]:
+    """The finding as Markdown bullet points."""
+    lines = []
+    for s in f.scenarios:
+        if s.best is None:
+            lines.append(f"- **{s.scenario}**: no controller ran every episode to the end.")
+            continue
+        observes = f" (observes: {s.best_observes})" if s.best_observes and s.best_observes != "?" else ""
+        text = (f"- **{s.scenario}**: `{s.best}`{observes} has the lowest Wk-weighted RMS body acceleration, "
+                f"{format_ci(*s.best_wk)} m/s²")
+        if s.reference is not None and s.best == s.reference:
+            text += f"; no controller improves on the reference `{s.reference}`"
+        elif s.relative is not None and s.reference_wk is not None:
+            rel, half = s.relative
+            ref_text = f"`{s.reference}`'s {format_ci(*s.reference_wk)} m/s²"
+            early = f"; `{s.reference}`'s episodes ended early" if s.reference_ended_early else ""
+            if math.isfinite(half) and abs(rel) <= half:
+                text += f", not distinguishable from {ref_text} ({format_relative(s.relative)}, paired{early})"
+            else:
+                word = "lower" if rel < 0 else "higher"
+                shown = format_relative((abs(rel), half)).lstrip("+")
+                text += f", {shown} {word} than {ref_text} (paired over the same seeds{early})"
+        if s.within_ci:
+            text += f"; within that CI: {_list([f'`{c}`' for c in s.within_ci])}"
+        if s.lower_but_ended_early:
+            names = _list([f"`{c}`" for c in s.lower_but_ended_early])
+            text += f" ({names} lower, but over episodes that ended early)"
+        lines.append(text + ".")
+    order = [s.scenario for s in f.scenarios]
+    evaluated = {s.scenario: s.evaluated for s in f.scenarios}
+    if f.ended_early:
+        items = {(c, sc): f"`{c}` ({n}/{total}{': ' + why if why else ''})" for c, sc, n, total, why in f.ended_early}
+        lines.append(f"- Episodes ended early in {_by_scenario(items, order)}.")
+    else:
+        lines.append("- No episode ended early.")
+    lo, hi = f.band_hz
+    if f.utacv_exceeded:
+        groups = []
+        for sc in order:
+            rows = [x for x in f.utacv_exceeded if x[1] == sc]
+            if not rows:
+                continue
+            if len(rows) > 2 and len(rows) == len(evaluated.get(sc, ())):
+                least, most = min(rows, key=lambda x: x[2]), max(rows, key=lambda x: x[2])
+                groups.append(f"{sc}: every controller, from {_magnitude(least[2])} the limit (`{least[0]}`) "
+                              f"to {_magnitude(most[2])} (`{most[0]}`)")
+            else:
+                groups.append(f"{sc}: " + _list([f"`{c}` ({_magnitude(r)} the limit"
+                                                 + (f", near {hz:.2g} Hz)" if math.isfinite(hz) else ")")
+                                                 for c, _, r, hz in rows], limit=len(rows)))
+        lines.append(f"- Above the UTACV criterion ({lo:g}–{hi:g} Hz; worst PSD / limit, mean over seeds) in "
+                     + "; ".join(groups) + ".")
+    else:
+        lines.append(f"- Every controller meets the UTACV criterion ({lo:g}–{hi:g} Hz) in every scenario.")
+    if f.saturated:
+        items = {(c, sc): f"`{c}` {100 * frac:.0f} %" for c, sc, frac in f.saturated}
+        lines.append(f"- Actuator command at its bound (share of steps) in {_by_scenario(items, order)}.")
+    if f.high_frequency:
+        items = {(c, sc): f"`{c}` ({_magnitude(r)} {'`' + a + '`' if not a.startswith('the ') else a})"
+                 for c, sc, r, a in f.high_frequency}
+        lines.append(f"- Above {hi:g} Hz, outside the criterion's band (so not in its ratio), the body-acceleration "
+                     f"PSD carries much more power in {_by_scenario(items, order)}.")
+    return lines
+
+
+def _by_scenario(items: dict[tuple[str, str], str], order) -> str:
+    """{(controller, scenario): text} as "sc1: a, b; sc2: c", scenarios in ``order``."""
+    parts = []
+    for sc in order:
+        texts = [t for (_, s), t in items.items() if s == sc]
+        if texts:
+            parts.append(f"{sc}: {_list(texts, limit=len(texts))}")
+    return "; ".join(parts)
+
+
+# --------------------------------------------------------------------------- tables (pure)
 
 
 TABLE_COLUMNS = (
@@ -128,8 +376,58 @@ TABLE_COLUMNS = (
     ("cost_violation_steps", "cost steps", 1.0),
 )
 
-#: paired differences against the reference shown as extra columns: (metric, label)
+#: paired differences against the reference shown as extra columns of the full table: (metric, label)
 DELTA_COLUMNS = (("wk_rms_m_s2", "Δ Wk"), ("wb_rms_m_s2", "Δ Wb"))
+
+
+def summary_table_lines(summary: dict, meta: dict, reference: str | None) -> list[str]:
+    """The compact table: one row per scenario x controller (Wk RMS, vs reference, ended early, saturation)."""
+    vs = f"Wk vs {reference} (paired)" if reference else "Wk vs best"
+    lines = [f"| scenario | controller | Wk RMS [m/s²] | {vs} | ended early | F_a at bound [%] |",
+             "|---|---|---|---|---|---|"]
+    for sc in meta["scenarios"]:
+        best = best_reference(summary, meta["controllers"], sc)
+        for ctrl in meta["controllers"]:
+            e = summary.get(ctrl, {}).get(sc)
+            if e is None:
+                continue
+            wk = _fmt(e, "wk_rms_m_s2")
+            is_best = best is not None and best[0] == ctrl
+            if is_best:
+                wk = f"**{wk}**"
+            if reference:
+                rel = "reference" if ctrl == reference else format_relative(
+                    relative_to_reference(summary, ctrl, sc, reference))
+            else:
+                m = e["wk_rms_m_s2"]["mean"]
+                rel = (f"{m / best[1]:.2f}×" if best is not None and math.isfinite(m) and best[1] > 0 else "n/a")
+            name = f"**{ctrl}**" if is_best else ctrl
+            lines.append(f"| {sc} | {name} | {wk} | {rel} | {_ended(e)}/{e['n_seeds']} | "
+                         f"{_fmt(e, 'actuator_saturation_fraction', 100.0)} |")
+    return lines
+
+
+def metrics_table_lines(summary: dict, meta: dict, scenario: str, reference: str | None) -> list[str]:
+    """The full table of one scenario: every metric of :data:`TABLE_COLUMNS`, then the paired differences."""
+    observations = meta.get("observations", {})
+    best = best_reference(summary, meta["controllers"], scenario)
+    hdr = "| controller | observes | ended early | headroom | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " |"
+    deltas = DELTA_COLUMNS if reference else ()
+    hdr += "".join(f" {label} vs {reference} |" for _, label in deltas)
+    lines = [hdr, "|" + "---|" * (4 + len(TABLE_COLUMNS) + len(deltas))]
+    for ctrl in meta["controllers"]:
+        e = summary.get(ctrl, {}).get(scenario)
+        if e is None:
+            continue
+        wk = e["wk_rms_m_s2"]["mean"]
+        head = f"{wk / best[1]:.2f}" if best is not None and math.isfinite(wk) and best[1] > 0 else "n/a"
+        row = (f"| {ctrl} | {observations.get(ctrl, '?')} | {_ended(e)}/{e['n_seeds']} | {head} | "
+               + " | ".join(_fmt(e, k, s) for k, _, s in TABLE_COLUMNS) + " |")
+        for key, _ in deltas:
+            d = e.get(f"vs_{reference}", {}).get(key)
+            row += (f" {100 * d['relative_difference']:+.1f} % |" if d else " — |")
+        lines.append(row)
+    return lines
 
 
 def seed_sentence(meta: dict) -> str:
@@ -166,61 +464,550 @@ def best_reference(summary: dict, controllers, scenario: str):
     return best
 
 
-def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, reference: str | None):
-    lines = [f"# Benchmark report: {meta['env_id']}", ""]
+# --------------------------------------------------------------------------- limits and axes (pure)
+
+
+@dataclass(frozen=True)
+class EpisodeLimits:
+    """The episode-end limits the time-response figure draws [m]."""
+
+    min_gap_m: float = 0.005
+    max_gap_m: float = 0.080
+    travel_limit_m: float = 0.04
+
+
+def episode_limits(env_kwargs: dict | None = None) -> EpisodeLimits:
+    """The limits of an env built with ``env_kwargs`` (``min_gap_m``, ``max_gap_m``, ``travel_limit_m``).
+
+    Defaults as :class:`~hyperloop_env.envs.config.EnvConfig`; ``max_gap_m=None`` is the env's
+    ``h0 + 2 ln(10)/α`` (:func:`hyperloop_env.envs.limits.max_gap_m`) of the corner in
+    ``quarter`` or ``vehicle`` (when given as parameter objects), else of the default corner.
+    """
+    from .envs.config import EnvConfig
+    from .envs.limits import max_gap_m
+    from .params import QuarterParams
+
+    kw = dict(env_kwargs or {})
+    corner = kw.get("quarter")
+    if not isinstance(corner, QuarterParams):
+        corner = getattr(kw.get("vehicle"), "corner_params", None)
+    if not isinstance(corner, QuarterParams):
+        corner = QuarterParams()
+    gmax = kw.get("max_gap_m")
+    return EpisodeLimits(
+        min_gap_m=float(kw.get("min_gap_m", EnvConfig.min_gap_m)),
+        max_gap_m=float(gmax) if gmax is not None else max_gap_m(corner),
+        travel_limit_m=float(kw.get("travel_limit_m", EnvConfig.travel_limit_m)),
+    )
+
+
+def _decade_below(v: float) -> float:
+    return 10.0 ** math.floor(math.log10(v))
+
+
+def psd_ylim(psd_max: float, curve_min: float, curve_max: float, psd_min: float = 0.0, peak_min: float = math.nan,
+             decades_below_psd: float = 4.0, below_curve: float = 1e-3, max_decades: float = 9.0
+             ) -> tuple[float, float]:
+    """Y range [g²/Hz] of a PSD figure, on whole decades.
+
+    Top: the decade above twice the larger of the largest PSD and the curve's largest value.
+    Bottom: the lowest of ``below_curve`` x the curve's minimum, ``decades_below_psd``
+    decades under the largest PSD and two decades under ``peak_min`` (the smallest of the
+    controllers' peaks, so that each controller's PSD shows); raised to the decade under
+    ``psd_min`` (the data's low end, e.g. a low percentile) where the data stay above it,
+    but always a decade under the curve's minimum, and never more than ``max_decades``
+    under the top: a PSD that falls to 1e-23 does not stretch the axis.
+    """
+    ok = lambda v: math.isfinite(v) and v > 0  # noqa: E731
+    vals = [v for v in (psd_max, curve_max) if ok(v)]
+    hi = 10.0 ** math.ceil(math.log10(2.0 * max(vals))) if vals else 1.0
+    cands = [v for v in (below_curve * curve_min, psd_max * 10.0 ** -decades_below_psd, 1e-2 * peak_min) if ok(v)]
+    lo = _decade_below(min(cands)) if cands else hi * 10.0 ** -max_decades
+    if ok(psd_min):
+        lo = max(lo, _decade_below(psd_min))
+    if ok(curve_min):
+        lo = min(lo, _decade_below(curve_min / 2.0))
+    return max(lo, hi * 10.0 ** -max_decades), hi
+
+
+def _span_with_limits(lo: float, hi: float, limits, reach: float = 3.0) -> tuple[list[float], list[float]]:
+    """(limits to draw inside the axes, limits off scale): a limit is drawn when it lies within
+    ``reach`` data spans of the data, so a 1 mm response is not flattened by a 40 mm limit."""
+    span = max(hi - lo, 1e-12)
+    inside, outside = [], []
+    for v in limits:
+        (inside if (lo - reach * span) <= v <= (hi + reach * span) else outside).append(v)
+    return inside, outside
+
+
+def controller_colors(controllers, reference: str | None = None) -> dict[str, str]:
+    """A colour per controller, the same in every figure: grey for the reference, tab10 for the others."""
+    palette = [f"C{i}" for i in range(10) if i != 7]  # C7 is tab10's grey
+    out, i = {}, 0
+    for c in controllers:
+        if c == reference:
+            out[c] = REFERENCE_COLOR
+        else:
+            out[c] = palette[i % len(palette)]
+            i += 1
+    return out
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+_RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fontsize": 8, "xtick.labelsize": 8,
+       "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
+       "axes.spines.right": False}
+
+
+def _save(fig, path):
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    _plt().close(fig)
+
+
+def _grid(n: int, ncols: int):
+    ncols = max(1, min(ncols, n))
+    return math.ceil(n / ncols), ncols
+
+
+def _hide_unused(axes, n: int, xlabel: str | None = None):
+    """Hide the empty cells of a grid of shared-x axes; the panel above each shows its x labels."""
+    nrows, ncols = axes.shape
+    for k in range(n, nrows * ncols):
+        r, c = divmod(k, ncols)
+        axes[r][c].set_visible(False)
+        if r > 0:
+            axes[r - 1][c].xaxis.set_tick_params(labelbottom=True)
+            if xlabel:
+                axes[r - 1][c].set_xlabel(xlabel)
+
+
+def plot_headline(summary: dict, meta: dict, path, reference: str | None = None):
+    """Wk RMS (mean ± 95 % CI) per controller, one panel per scenario; the best bar outlined.
+
+    Each bar is annotated with its paired difference to the reference (or its ratio to the
+    best); hatched bars ended some episodes early. A panel's axis turns logarithmic when
+    its values differ by more than 30x.
+    """
+    plt = _plt()
+    ctrls, scenarios = meta["controllers"], meta["scenarios"]
+    colors = controller_colors(ctrls, reference)
+    nrows, ncols = _grid(len(scenarios), 3)
+    with plt.rc_context(_RC):
+        fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 0.42 * len(ctrls) * nrows + 1.0 * nrows + 0.3),
+                                 squeeze=False, sharey=True)
+        y = np.arange(len(ctrls))
+        for k, sc in enumerate(scenarios):
+            ax = axes.flat[k]
+            best = best_reference(summary, ctrls, sc)
+            means, halves, notes = [], [], []
+            for c in ctrls:
+                e = summary.get(c, {}).get(sc)
+                if e is None:
+                    means.append(math.nan)
+                    halves.append(0.0)
+                    notes.append("")
+                    continue
+                m, h = e["wk_rms_m_s2"]["mean"], e["wk_rms_m_s2"]["ci95"]
+                means.append(m)
+                halves.append(h if h is not None and math.isfinite(h) else 0.0)
+                if reference is not None and c == reference:
+                    note = "reference"
+                elif reference is not None:
+                    note = format_relative(relative_to_reference(summary, c, sc, reference))
+                else:
+                    note = f"{m / best[1]:.2f}× best" if best and best[1] > 0 and math.isfinite(m) else ""
+                if _ended(e):
+                    note += f", ended early {_ended(e)}/{e['n_seeds']}"
+                notes.append(note)
+            means_a, halves_a = np.array(means, float), np.array(halves, float)
+            finite = means_a[np.isfinite(means_a) & (means_a > 0)]
+            log = finite.size > 1 and finite.max() / finite.min() > 30
+            for j, c in enumerate(ctrls):
+                if not math.isfinite(means[j]):
+                    continue
+                e = summary[c][sc]
+                ax.barh(j, means[j], xerr=halves[j], color=colors[c], height=0.65,
+                        hatch="///" if _ended(e) else None, edgecolor="k" if best and best[0] == c else "none",
+                        linewidth=1.4, error_kw={"elinewidth": 1, "capsize": 2.5, "ecolor": "k"})
+            right = np.nanmax(means_a + halves_a) if finite.size else 1.0
+            for j, note in enumerate(notes):
+                if note and math.isfinite(means[j]):
+                    ax.annotate(note, xy=(means[j] + halves[j], j), xytext=(3, 0), textcoords="offset points",
+                                va="center", fontsize=7)
+            if log:
+                ax.set_xscale("log")
+                ax.set_xlim(finite.min() / 2, right * 30)
+            else:
+                ax.set_xlim(0, right * 1.6)
+            ax.set_title(sc)
+            ax.set_xlabel("Wk RMS body acc. [m/s²]")
+            ax.grid(True, axis="x", which="both")
+            ax.grid(False, axis="y")
+        axes[0][0].set_yticks(y)
+        axes[0][0].set_yticklabels(ctrls)
+        axes[0][0].invert_yaxis()
+        for ax in axes.flat[len(scenarios):]:
+            ax.set_visible(False)
+        vs = f"paired difference to {reference}" if reference else "ratio to the best"
+        n_seeds = len(meta["seeds"])
+        any_early = any(_ended(e) for c in ctrls for e in summary.get(c, {}).values())
+        fig.suptitle(f"Wk-weighted RMS body acceleration (ISO 2631-1), mean ± 95 % CI over {n_seeds} "
+                     f"seed{'s' if n_seeds != 1 else ''}\nlabels: {vs}; outlined: the lowest with no episode "
+                     "ended early" + ("; hatched: some episodes ended early" if any_early else ""), fontsize=8.5)
+        fig.tight_layout()
+        _save(fig, path)
+
+
+def plot_psds(metrics, scenario, path, curve=None, reference: str | None = "passive", controllers=None,
+              band_hz=ASSESSMENT_BAND_HZ):
+    """Mean (over seeds) body-acceleration PSD of each controller against the UTACV curve.
+
+    One panel per controller (shared axes), the reference drawn thin and grey behind
+    the others; the criterion's band unshaded, the rest of the axis shaded.
+    """
+    plt = _plt()
+    curve = curve or criteria.utacv_curve()
+    psds = mean_psds(metrics, scenario)
+    ctrls = [c for c in (controllers or list(dict.fromkeys(m.controller for m in metrics))) if c in psds]
+    ref = reference if reference in psds else None
+    colors = controller_colors(ctrls, ref)
+    cf, cp = np.asarray(curve.frequencies_hz), np.asarray(curve.psd_limit_g2_per_hz)
+    f_all = np.concatenate([f for f, _ in psds.values()]) if psds else cf
+    x_lo, x_hi = max(float(cf[0]), float(f_all.min())), min(float(cf[-1]), float(f_all.max()))
+    if not x_lo < x_hi:
+        x_lo, x_hi = float(cf[0]), float(cf[-1])
+    in_view = (cf >= x_lo) & (cf <= x_hi)
+    in_band = (cf >= band_hz[0]) & (cf <= band_hz[1])
+    shown = np.concatenate([p[(f >= x_lo) & (f <= x_hi)] for f, p in psds.values()] + [np.zeros(0)])
+    shown = shown[np.isfinite(shown) & (shown > 0)]
+    y_lo, y_hi = psd_ylim(float(shown.max()) if shown.size else 0.0,
+                          float(np.min(cp[in_band] if in_band.any() else cp)),
+                          float(np.max(cp[in_view] if in_view.any() else cp)),
+                          psd_min=float(np.percentile(shown, 1)) if shown.size else 0.0,
+                          peak_min=min((float(np.max(p[(f >= x_lo) & (f <= x_hi)], initial=0.0))
+                                        for f, p in psds.values()), default=math.nan))
+    n = max(len(ctrls), 1)
+    nrows, ncols = _grid(n, 2 if n <= 4 else 3)
+    with plt.rc_context(_RC):
+        fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols, 2.6 * nrows + 0.6), squeeze=False,
+                                 sharex=True, sharey=True)
+        handles = {}
+        for k, ctrl in enumerate(ctrls):
+            ax = axes.flat[k]
+            for a, b in ((x_lo, band_hz[0]), (band_hz[1], x_hi)):
+                if a < b:
+                    handles["outside"] = ax.axvspan(a, b, color="0.93", lw=0, zorder=0)
+            handles["curve"], = ax.loglog(cf, cp, "k--", lw=1.5, zorder=3)
+            if ref is not None and ctrl != ref:
+                handles["ref"], = ax.loglog(*psds[ref], color=BEHIND_COLOR, lw=0.8, zorder=1)
+            line, = ax.loglog(*psds[ctrl], color=colors[ctrl], lw=1.1, zorder=2)
+            if ctrl != ref:
+                handles["ctrl"] = line
+            ax.set_title(ctrl + (" (reference)" if ctrl == ref else ""))
+            ax.grid(True, which="major", alpha=0.3)
+            ax.set_xlim(x_lo, x_hi)
+            ax.set_ylim(y_lo, y_hi)
+        for r in range(nrows):
+            axes[r][0].set_ylabel("body acc. PSD [g²/Hz]")
+        for c in range(ncols):
+            axes[-1][c].set_xlabel("frequency [Hz]")
+        _hide_unused(axes, n, "frequency [Hz]")
+        labels = {"ctrl": "controller (panel title)", "ref": f"{ref} (reference)", "curve": f"{curve.name} limit",
+                  "outside": f"outside the criterion's band ({band_hz[0]:g}–{band_hz[1]:g} Hz)"}
+        keys = [k for k in ("ctrl", "ref", "curve", "outside") if k in handles]
+        seeds = len({m.seed for m in metrics if m.scenario == scenario})
+        fig.suptitle(f"Body acceleration PSD, mean over {seeds} seed{'s' if seeds != 1 else ''}, "
+                     f"against the UTACV criterion — {scenario}")
+        fig.tight_layout(rect=(0, 0.06 if nrows > 1 else 0.1, 1, 1))
+        fig.legend([handles[k] for k in keys], [labels[k] for k in keys], loc="lower center", ncol=len(keys),
+                   frameon=False, bbox_to_anchor=(0.5, 0.0))
+        _save(fig, path)
+
+
+def plot_time_responses(records, scenario, path, limits: EpisodeLimits | None = None,
+                        reference: str | None = "passive", controllers=None):
+    """Body acceleration, suspension travel and air gap (front corner) of the first seed.
+
+    One row per controller, shared axes, the reference's response thin and grey behind
+    each; the episode-end limits (``limits``, default :func:`episode_limits` ``()``) as red
+    dashed lines where they fall near the data, else named as off scale.
+    """
+    plt = _plt()
+    limits = limits or episode_limits()
+    first: dict[str, object] = {}
+    for r in records:
+        if r.scenario == scenario and r.controller not in first:
+            first[r.controller] = r
+    ctrls = [c for c in (controllers or list(first)) if c in first]
+    if not ctrls:
+        return
+    seed = first[ctrls[0]].seed
+    ref_rec = next((r for r in records if r.scenario == scenario and r.controller == reference and r.seed == seed),
+                   None)
+    colors = controller_colors(ctrls, reference if ref_rec is not None else None)
+    cols = (("body_acc_m_s2", 1.0, "Body acceleration [m/s²]", ()),
+            ("suspension_travel_m", 1e3, "Suspension travel [mm]",
+             (-1e3 * limits.travel_limit_m, 1e3 * limits.travel_limit_m)),
+            ("air_gap_m", 1e3, "Air gap [mm]", (1e3 * limits.min_gap_m, 1e3 * limits.max_gap_m)))
+    n = len(ctrls)
+    t_max = max(float(first[c].time_s[-1]) for c in ctrls if first[c].length)
+    with plt.rc_context(_RC):
+        fig, axes = plt.subplots(n, 3, figsize=(10.5, 1.25 * n + 1.1), squeeze=False, sharex=True, sharey="col")
+        for i, ctrl in enumerate(ctrls):
+            r = first[ctrl]
+            for j, (key, scale, _, _) in enumerate(cols):
+                ax = axes[i][j]
+                if ref_rec is not None and ctrl != reference:
+                    ax.plot(ref_rec.time_s, scale * ref_rec.signals[key][:, 0], color=BEHIND_COLOR, lw=0.6)
+                ax.plot(r.time_s, scale * r.signals[key][:, 0], color=colors[ctrl], lw=0.8)
+                if r.termination not in (None, "time_limit"):
+                    ax.axvline(r.time_s[-1], color=LIMIT_COLOR, lw=0.8, ls=":")
+                    if j == 0:  # inside the axes, on the side of the end line with more room
+                        right = r.time_s[-1] > 0.6 * t_max
+                        ax.annotate(f"ended: {r.termination}", xy=(r.time_s[-1], 1), xycoords=("data", "axes fraction"),
+                                    xytext=(-3 if right else 3, -3), textcoords="offset points",
+                                    ha="right" if right else "left", va="top", fontsize=7, color=LIMIT_COLOR,
+                                    bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 1})
+            axes[i][0].set_ylabel(ctrl + (" (ref.)" if ctrl == reference else ""), fontweight="bold")
+        for j, (key, scale, title, lims) in enumerate(cols):
+            axes[0][j].set_title(title)
+            axes[-1][j].set_xlabel("time [s]")
+            if not lims:
+                continue
+            recs = [first[c] for c in ctrls] + ([ref_rec] if ref_rec is not None else [])
+            lo = min(float(np.min(scale * x.signals[key][:, 0])) for x in recs)
+            hi = max(float(np.max(scale * x.signals[key][:, 0])) for x in recs)
+            inside, outside = _span_with_limits(lo, hi, lims)
+            for i in range(n):
+                for v in inside:
+                    axes[i][j].axhline(v, color=LIMIT_COLOR, lw=0.9, ls="--")
+            notes = []
+            if inside:
+                notes.append(f"limit{'s' if len(inside) > 1 else ''} {_mm_list(inside)} mm (red dashed)")
+            if outside:
+                notes.append(f"limit{'s' if len(outside) > 1 else ''} {_mm_list(outside)} mm off scale")
+            axes[0][j].set_title(title + "\n" + "; ".join(notes), fontsize=8.5)
+            pad = 0.05 * (max([hi] + inside) - min([lo] + inside))
+            axes[0][j].set_ylim(min([lo] + inside) - pad, max([hi] + inside) + pad)
+        behind = f"; grey: {reference} on the same seed" if ref_rec is not None else ""
+        fig.suptitle(f"Time response, front corner, seed {seed} — {scenario}{behind}", fontsize=9)
+        fig.tight_layout()
+        _save(fig, path)
+
+
+def _mm_list(values) -> str:
+    """[-40, 40] -> "±40"; [5, 79.976] -> "5 and 80"."""
+    vals = sorted(values)
+    if len(vals) == 2 and math.isclose(vals[0], -vals[1]):
+        return f"±{vals[1]:.3g}"
+    return " and ".join(f"{v:.3g}" for v in vals)
+
+
+def plot_seed_spread(metrics, path, key="wk_rms_m_s2", label="Wk RMS body acc. [m/s²]",
+                     reference: str | None = "passive", controllers=None):
+    """Per-seed values of ``key`` for each controller, one panel per scenario (bar: the mean; x: ended early)."""
+    plt = _plt()
+    scenarios = list(dict.fromkeys(m.scenario for m in metrics))
+    ctrls = list(controllers or dict.fromkeys(m.controller for m in metrics))
+    colors = controller_colors(ctrls, reference if reference in ctrls else None)
+    nrows, ncols = _grid(len(scenarios), 4)
+    with plt.rc_context(_RC):
+        fig, axes = plt.subplots(nrows, ncols, figsize=(2.9 * ncols, 3.0 * nrows + 0.4), squeeze=False)
+        for ax, sc in zip(axes.flat, scenarios):
+            for j, c in enumerate(ctrls):
+                ms = [m for m in metrics if m.scenario == sc and m.controller == c]
+                if not ms:
+                    continue
+                vals = np.array([getattr(m, key) for m in ms], float)
+                early = np.array([m.termination not in (None, "time_limit") for m in ms])
+                x = np.full(len(vals), j) + np.linspace(-0.18, 0.18, len(vals))
+                ax.scatter(x[~early], vals[~early], s=14, color=colors[c], zorder=2)
+                if early.any():
+                    ax.scatter(x[early], vals[early], s=22, marker="x", color=LIMIT_COLOR, zorder=2)
+                ax.hlines(np.nanmean(vals), j - 0.3, j + 0.3, color="k", lw=1, zorder=3)
+            ax.set_xticks(range(len(ctrls)))
+            ax.set_xticklabels(ctrls, rotation=45, ha="right")
+            ax.set_title(sc)
+            ax.grid(True, axis="y")
+            ax.grid(False, axis="x")
+            ax.set_xlim(-0.6, len(ctrls) - 0.4)
+        for r in range(nrows):
+            axes[r][0].set_ylabel(label)
+        for ax in axes.flat[len(scenarios):]:
+            ax.set_visible(False)
+        any_early = any(m.termination not in (None, "time_limit") for m in metrics)
+        fig.suptitle("Per-seed values (dots" + ("; red x: the episode ended early" if any_early else "")
+                     + ") and their mean (bar)")
+        fig.tight_layout()
+        _save(fig, path)
+
+
+# --------------------------------------------------------------------------- learning curve
+
+EVALUATION_COLUMNS = ("num_timesteps", "wk_rms_m_s2", "contacts", "mean_reward")
+
+
+def read_evaluations(path) -> dict[str, np.ndarray]:
+    """The in-training evaluations of a run's ``evaluations.csv`` (agents/train), sorted by step.
+
+    Returns arrays ``num_timesteps``, ``wk_rms_m_s2``, ``contacts``, ``mean_reward``; a step
+    evaluated twice (a resumed run) keeps its last row, rows that do not parse are
+    skipped. ValueError when the file holds no evaluation.
+    """
+    by_step: dict[int, tuple[float, float, float]] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            try:
+                by_step[int(float(row["num_timesteps"]))] = tuple(float(row[k]) for k in EVALUATION_COLUMNS[1:])
+            except (KeyError, TypeError, ValueError):
+                continue
+    if not by_step:
+        raise ValueError(f"{path}: no evaluation rows (columns {', '.join(EVALUATION_COLUMNS)})")
+    steps = sorted(by_step)
+    vals = np.array([by_step[s] for s in steps], float)
+    return {"num_timesteps": np.array(steps), "wk_rms_m_s2": vals[:, 0], "contacts": vals[:, 1],
+            "mean_reward": vals[:, 2]}
+
+
+def plot_learning_curve(evaluations_csv_path, out_png_path, baselines: dict[str, float] | None = None):
+    """Wk RMS (top) and mean episode reward (bottom) of the in-training evaluations against steps.
+
+    ``baselines``: {name: Wk RMS [m/s²]} drawn as horizontal lines, labelled at the right
+    edge outside the axes. Evaluations in which an episode ended by contact are marked.
+    """
+    from matplotlib.ticker import EngFormatter
+
+    plt = _plt()
+    ev = read_evaluations(evaluations_csv_path)
+    x = ev["num_timesteps"]
+    contact = ev["contacts"] > 0
+    baselines = {k: float(v) for k, v in (baselines or {}).items() if v is not None and math.isfinite(float(v))}
+    colors = controller_colors(list(baselines), None)
+    with plt.rc_context(_RC):
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.5, 5.0), sharex=True, height_ratios=(3, 2))
+        ax1.plot(x, ev["wk_rms_m_s2"], "-o", color="k", ms=3, lw=1.2, label="trained policy")
+        if contact.any():
+            ax1.plot(x[contact], ev["wk_rms_m_s2"][contact], "x", color=LIMIT_COLOR, ms=7, mew=1.5,
+                     label="evaluation with contacts")
+        for name, v in baselines.items():
+            ax1.axhline(v, color=colors[name], lw=1, ls="--")
+            ax1.annotate(name, xy=(1, v), xycoords=("axes fraction", "data"), xytext=(4, 0),
+                         textcoords="offset points", va="center", fontsize=7.5, color=colors[name])
+        vals = np.concatenate([ev["wk_rms_m_s2"], list(baselines.values())])
+        vals = vals[np.isfinite(vals) & (vals > 0)]
+        if vals.size and vals.max() / vals.min() > 10:
+            ax1.set_yscale("log")
+        ax1.set_ylabel("Wk RMS body acc. [m/s²]")
+        ax1.set_title("In-training evaluations" + (" (dashed: baselines)" if baselines else ""))
+        ax1.legend(loc="best", frameon=False)
+        ax2.plot(x, ev["mean_reward"], "-o", color="k", ms=3, lw=1.2)
+        if contact.any():
+            ax2.plot(x[contact], ev["mean_reward"][contact], "x", color=LIMIT_COLOR, ms=7, mew=1.5)
+        ax2.set_ylabel("mean episode reward")
+        ax2.set_xlabel("environment steps")
+        ax2.xaxis.set_major_formatter(EngFormatter(sep=""))
+        fig.tight_layout()
+        _save(fig, out_png_path)
+
+
+# --------------------------------------------------------------------------- Markdown
+
+
+DEFINITIONS = (
+    "Values are means over seeds ± the half width of the 95 % confidence interval (Student t), the mean rounded "
+    "to the CI's two significant digits; a value without ± was the same on every seed (or comes from one seed). "
+    "Wk: ISO 2631-1 frequency-weighted RMS of the body's vertical acceleration; "
+    "Wb: the same with the ISO 2631-4 / EN 12299 weighting of guided transport; "
+    "C_Cz max: EN 12299 continuous comfort (Wb RMS over a moving 5 s window), its maximum over "
+    "the episode (one window in a 5 s episode, so equal to Wb RMS; n/a when shorter); "
+    "UTACV ratio: worst PSD / criterion over 0.5–20 Hz (< 1 meets it); F_a at bound: the share "
+    "of steps (and corners) whose actuator command is at its limit (|action| ≥ 0.999); "
+    "headroom: each controller's Wk RMS over the lowest of the controllers with no episode ended early; "
+    "Δ: the paired relative difference to the reference on the same seeds; "
+    "total cost and cost steps: sum of the env's safe-RL `info[\"cost\"]` and the number of steps with cost > 0 "
+    "(n/a when the env provides no cost)."
+)
+
+
+def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, reference: str | None, metrics=None):
+    """report.md: the finding, the headline figure (``figures["headline"]``), the compact table, then the details.
+
+    ``figures``: {scenario: {label: relative path}, "headline": path, "spread": path}, any of them
+    absent. ``metrics`` (optional): the per-episode metrics, for the termination reasons and the
+    PSD note of the finding.
+    """
+    path = Path(path)
+    finding = compute_finding(summary, meta, reference, metrics)
+    n_seeds = len(meta["seeds"])
+    lines = [f"# Benchmark report: {meta['env_id']}", "", "## Finding", ""]
+    lines += finding_lines(finding)
+    lines.append("")
+    if "headline" in figures:
+        lines += [f"![Wk RMS per controller and scenario]({figures['headline']})", ""]
+    lines.append(f"Means over {n_seeds} seed{'s' if n_seeds != 1 else ''} ± 95 % CI, rounded to the CI (no ±: the "
+                 "same on every seed); bold: the lowest Wk RMS among the controllers with no episode ended early. "
+                 "Every metric per scenario under [Details](#details-per-scenario); definitions at the end.")
+    lines.append("")
+    lines += summary_table_lines(summary, meta, reference)
+    lines.append("")
     lines.append(f"Controllers: {', '.join(meta['controllers'])}. Scenarios: {', '.join(meta['scenarios'])}. "
-                 f"Seeds: {meta['seeds'][0]}…{meta['seeds'][-1]} ({len(meta['seeds'])}; {seed_sentence(meta)}). "
+                 f"Seeds: {meta['seeds'][0]}…{meta['seeds'][-1]} ({n_seeds}; {seed_sentence(meta)}). "
                  f"Env arguments: `{meta['env_kwargs']}`.")
     lines.append("")
-    lines.append("Values are means over seeds ± the half width of the 95 % confidence interval "
-                 "(Student t). Wk: ISO 2631-1 frequency-weighted RMS of the body's vertical acceleration; "
-                 "Wb: the same with the ISO 2631-4 / EN 12299 weighting of guided transport; "
-                 "C_Cz max: EN 12299 continuous comfort (Wb RMS over a moving 5 s window), its maximum over "
-                 "the episode (one window in a 5 s episode, so equal to Wb RMS; n/a when shorter); "
-                 "UTACV ratio: worst PSD / criterion over 0.5–20 Hz (< 1 meets it); F_a at bound: the share "
-                 "of steps (and corners) whose actuator command is at its limit (|action| ≥ 0.999); "
-                 "total cost and cost steps: "
-                 "sum of the env's safe-RL `info[\"cost\"]` and the number of steps with cost > 0 "
-                 "(n/a when the env provides no cost).")
-    lines.append("")
     observations = meta.get("observations", {})
+    lines += ["## Details per scenario", ""]
     for sc in meta["scenarios"]:
-        lines.append(f"## {sc}")
-        lines.append("")
+        lines += [f"### {sc}", ""]
         best = best_reference(summary, meta["controllers"], sc)
         if best is not None:
-            name, wk = best
-            lines.append(f"Best figure found: Wk RMS **{wk:.3g} m/s²**, by `{name}` "
-                         f"({observations.get(name, 'observation not declared')}), with no episode ended early. "
-                         "Headroom: each controller's Wk RMS over that figure (1 = the best found).")
+            name = best[0]
+            wk = summary[name][sc]["wk_rms_m_s2"]
+            lines.append(f"Best figure found: Wk RMS **{format_ci(wk['mean'], wk['ci95'])} m/s²**, "
+                         f"by `{name}` ({observations.get(name, 'observation not declared')}), with no episode ended "
+                         "early. Headroom: each controller's Wk RMS over that figure (1 = the best found).")
             lines.append("")
-        hdr = "| controller | observes | ended early | headroom | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " |"
-        deltas = DELTA_COLUMNS if reference else ()
-        hdr += "".join(f" {label} vs {reference} |" for _, label in deltas)
-        lines.append(hdr)
-        lines.append("|" + "---|" * (4 + len(TABLE_COLUMNS) + len(deltas)))
-        for ctrl in meta["controllers"]:
-            e = summary.get(ctrl, {}).get(sc)
-            if e is None:
-                continue
-            wk = e["wk_rms_m_s2"]["mean"]
-            head = f"{wk / best[1]:.2f}" if best is not None and math.isfinite(wk) and best[1] > 0 else "n/a"
-            row = (f"| {ctrl} | {observations.get(ctrl, '?')} | {e.get('terminations', e['contacts'])}/{e['n_seeds']} | "
-                   f"{head} | "
-                   + " | ".join(_fmt(e, k, s) for k, _, s in TABLE_COLUMNS) + " |")
-            for key, _ in deltas:
-                d = e.get(f"vs_{reference}", {}).get(key)
-                row += (f" {100 * d['relative_difference']:+.1f} % |" if d else " — |")
-            lines.append(row)
+        lines += metrics_table_lines(summary, meta, sc, reference)
         lines.append("")
         for label, fig in figures.get(sc, {}).items():
-            lines.append(f"![{label}]({fig})")
-            lines.append("")
+            lines += [f"![{label}]({fig})", ""]
     if "spread" in figures:
-        lines.append("## Per-seed spread")
-        lines.append("")
-        lines.append(f"![per-seed spread]({figures['spread']})")
-        lines.append("")
+        lines += ["## Per-seed spread", "", f"![per-seed spread]({figures['spread']})", ""]
+    lines += ["## Definitions", "", DEFINITIONS, ""]
     lines.append("Files: `metrics.csv` (one row per controller × scenario × seed, units in the column names), "
                  "`metrics.json` (the same rows plus this summary).")
     path.write_text("\n".join(lines) + "\n")
+
+
+def write_report(out_dir, result: dict, metrics, records, curve=None) -> dict:
+    """Draw every figure into ``out_dir/figures`` and write ``out_dir/report.md``; returns the figures' paths.
+
+    ``result``: the benchmark's dict (``meta``, ``summary``); ``metrics`` and ``records``: the
+    evaluator's per-episode metrics and records (the first seed's record of each pair suffices).
+    """
+    d = Path(out_dir)
+    (d / "figures").mkdir(exist_ok=True)
+    meta, summary = result["meta"], result["summary"]
+    ref, ctrls = meta.get("reference"), meta["controllers"]
+    limits = episode_limits(meta.get("env_kwargs"))
+    figs: dict = {"headline": "figures/headline_wk.png"}
+    plot_headline(summary, meta, d / figs["headline"], ref)
+    for sc in meta["scenarios"]:
+        p1, p2 = f"figures/psd_{sc}.png", f"figures/time_{sc}.png"
+        plot_psds(metrics, sc, d / p1, curve, reference=ref, controllers=ctrls)
+        plot_time_responses(records, sc, d / p2, limits, reference=ref, controllers=ctrls)
+        figs[sc] = {"PSD vs UTACV": p1, "time response": p2}
+    figs["spread"] = "figures/seed_spread.png"
+    plot_seed_spread(metrics, d / figs["spread"], reference=ref, controllers=ctrls)
+    write_markdown(d / "report.md", summary, meta, figs, ref, metrics)
+    return figs
