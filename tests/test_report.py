@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import hyperloop_env
-from hyperloop_env import evaluation, report
+from hyperloop_env import evaluation, report, report_figures
 from hyperloop_env.evaluation import EpisodeMetrics
 
 SHORT = {"episode_s": 2.0, "max_episode_steps": 400}
@@ -229,7 +229,7 @@ def captured(monkeypatch):
         figs.append(fig)
         fig.savefig(path, dpi=report.DPI)
 
-    monkeypatch.setattr(report, "_save", save)
+    monkeypatch.setattr(report_figures, "_save", save)  # the plot functions live in report_figures
     yield figs
     import matplotlib.pyplot as plt
 
