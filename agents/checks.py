@@ -242,6 +242,7 @@ CHECKS = {
     "residual": _bool_check,
     "residual_base": _residual_base_check,
     "residual_scale": _float_check(0.0),
+    "residual_penalty": _float_check(0.0),
     "env_kwargs": _env_kwargs_check,
     "conditions": _conditions_check,
     "benchmark_suite": _optional(_suite_check),

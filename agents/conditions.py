@@ -62,8 +62,8 @@ class _Group:
         if residual is not None:
             from .residual import VecResidualWrapper
 
-            base, scale = residual
-            self.venv = VecResidualWrapper(self.venv, base=base, scale=scale)
+            base, scale, *rest = residual
+            self.venv = VecResidualWrapper(self.venv, base=base, scale=scale, penalty=rest[0] if rest else 0.0)
         self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
 
 
@@ -81,7 +81,7 @@ class ConditionMixVecEnv(VecEnv):
     seed
         Seeds the condition draws and the episodes' seeds (all below :data:`TRAINING_SEED_LIMIT`).
     residual
-        ``(base controller name, scale)`` to train a residual on that base, or None.
+        ``(base controller name, scale[, penalty])`` to train a residual on that base, or None.
     weights
         Probabilities of the conditions (default: uniform).
     """

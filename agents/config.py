@@ -72,6 +72,7 @@ TRAINING_KEYS: dict[str, Any] = {
     "residual": False,  # act as a residual on a classical controller (agents.residual)
     "residual_base": "lead_pd",  # the residual's base controller (baselines.make_controller name)
     "residual_scale": 0.5,  # env action = clip(base + scale * agent, -1, 1)
+    "residual_penalty": 0.0,  # training reward - penalty * mean(agent action²) (agents.residual)
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
     "conditions": None,

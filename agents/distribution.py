@@ -23,7 +23,8 @@ over :func:`resolved_env_config` (the parameter dataclasses ``actuators``, ``veh
 * a different env id is outside;
 * a number is inside when within [min, max] over the conditions (relative tolerance 1e-9);
 * anything else (strings, booleans, None, lists) is inside when equal to one condition's value;
-* a field the episode does not use is skipped: ``render_mode``; ``speed_m_s`` under a speed
+* a field the episode does not use is skipped: ``render_mode``; the reward's and the cost's
+  weights (:data:`REWARD_FIELDS`: the policy never sees them); ``speed_m_s`` under a speed
   profile; ``sensor_noise`` with exact state observations; ``preview_noise_m`` without preview.
   The fields that change only what the policy sees (``observe``, ``preview_s``, ``sensor_noise``,
   ``sensor_delay_steps``, ``preview_noise_m``) do count: the model was fitted to those readings.
@@ -39,7 +40,7 @@ import numbers
 import warnings
 from collections.abc import Mapping, Sequence
 
-__all__ = ["RETIRED_IDS", "OBSERVATION_FIELDS", "IGNORED_FIELDS", "resolved_env_config", "training_distribution",
+__all__ = ["RETIRED_IDS", "OBSERVATION_FIELDS", "IGNORED_FIELDS", "REWARD_FIELDS", "resolved_env_config", "training_distribution",
            "unknown_distribution", "check_distribution", "out_of_distribution", "describe",
            "warn_if_out_of_distribution"]
 
@@ -51,6 +52,11 @@ RETIRED_IDS = {"hyperloop_env/HyperloopPod-v0": "hyperloop_env/HyperloopPod-v1",
 OBSERVATION_FIELDS = ("observe", "preview_s", "sensor_noise", "sensor_delay_steps", "preview_noise_m")
 #: env arguments that do not affect the episode: dropped from the resolved config
 IGNORED_FIELDS = ("render_mode",)
+#: env arguments that shape only the reward and the cost signal, which a trained policy never sees: recorded,
+#: but not compared (a model trained on the Wk-weighted comfort term is not out of distribution on an env
+#: whose reward is unweighted: its observations and dynamics are the same)
+REWARD_FIELDS = ("reward_weighting", "acc_ref_m_s2", "effort_weight", "travel_weight", "gap_weight",
+                 "damper_weight", "termination_penalty", "cost_travel_m", "cost_gap_deviation_m")
 #: keywords of ``gymnasium.make`` itself (wrappers, not env arguments) that ``env_kwargs`` may hold: dropped
 _MAKE_KWARGS = ("max_episode_steps", "disable_env_checker")
 #: the env arguments that hold a parameter dataclass (compared field by field)
@@ -298,7 +304,7 @@ def _leaves(config: Mapping) -> dict:
     """A resolved config as the values that are compared: parameters expanded, unused fields left out."""
     out = {}
     for name, value in config.items():
-        if name in IGNORED_FIELDS:
+        if name in IGNORED_FIELDS or name in REWARD_FIELDS:
             continue
         if name in _PARAM_FIELDS:
             full = value if isinstance(value, dict) else _param_defaults(name, value)

@@ -92,7 +92,7 @@ class TrainedPolicy:
     """
 
     def __init__(self, model, normalizer: ObsNormalizer | None = None, frame_stack: int = 1,
-                 observe: str | None = None, torch_threads: int | None = 1,
+                 observe: str | None = None, torch_threads: int | None = 1, env_overrides: dict | None = None,
                  training_distribution: dict | None = None, model_path: str | None = None):
         if int(frame_stack) < 1:
             raise ValueError(f"frame_stack must be >= 1, got {frame_stack!r}")
@@ -102,6 +102,9 @@ class TrainedPolicy:
         self.frame_stack = int(frame_stack)
         if observe is not None:
             self.observe = observe
+        # what else the model needs of the env it runs in (guideway preview: the evaluator applies these, as it does
+        # for the preview baselines; the tracks do not depend on them)
+        self.env_overrides = dict(env_overrides or {})
         self.training_distribution = training_distribution
         self.model_path = model_path
         self._stack: np.ndarray | None = None
@@ -118,6 +121,7 @@ class TrainedPolicy:
         kw = dict(env_kwargs or {})
         if getattr(self, "observe", None) is not None:
             kw["observe"] = self.observe
+        kw.update(self.env_overrides)
         return dist.out_of_distribution(self.training_distribution, env_id, kw)
 
     def reset(self):
@@ -280,6 +284,10 @@ def training_distribution_of(model_path: str | Path) -> dict:
     return record
 
 
+#: env arguments a model takes from its training configuration wherever it is evaluated (what it observes)
+PREVIEW_FIELDS = ("preview_s", "preview_noise_m")
+
+
 def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: dict | None = None,
                 device: str = "cpu", algo: str | None = None, hyperparams: dict | None = None,
                 torch_threads: int | None = 1, without_normalization: bool = False):
@@ -341,6 +349,7 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
                              "line --without-normalization)")
     train_kwargs = dict(hp.get("env_kwargs") or {})
     kw = {**train_kwargs, **(env_kwargs or {})}
+    kw.update({k: train_kwargs[k] for k in PREVIEW_FIELDS if k in train_kwargs})  # the model's own preview
     observe = train_kwargs.get("observe", kw.get("observe", "sensors"))
     kw["observe"] = observe
     probe = gym.make(env_id, **kw)
@@ -354,8 +363,9 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
         if normalizer is not None and normalizer.mean.shape != (model_obs,):
             raise ValueError(f"{files['vecnormalize']}: statistics of size {normalizer.mean.shape}, the model "
                              f"takes {model_obs}")
+        overrides = {k: train_kwargs[k] for k in PREVIEW_FIELDS if k in train_kwargs}
         policy = TrainedPolicy(model, normalizer, frame_stack, observe=observe, torch_threads=torch_threads,
-                               training_distribution=training, model_path=str(p))
+                               training_distribution=training, model_path=str(p), env_overrides=overrides)
         if hp.get("residual"):
             from .residual import ResidualPolicy, make_base_controller
 

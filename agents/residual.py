@@ -78,14 +78,19 @@ class ResidualWrapper(gym.Wrapper):
         SB3's ``predict``. Default ``"lead_pd"``.
     scale : float
         Weight of the agent's action (>= 0). Default 0.5.
+    penalty : float
+        Reward charged per step for the residual, ``penalty * mean(a²)`` over the action's
+        channels (>= 0; default 0): the agent leaves the base controller only where that pays,
+        rather than passing its sensor noise on to the actuators.
 
     The action and observation spaces are the env's. ``info`` gains
     ``"base_action"`` and ``"env_action"`` (what the env was given).
     """
 
-    def __init__(self, env: gym.Env, base="lead_pd", scale: float = 0.5):
+    def __init__(self, env: gym.Env, base="lead_pd", scale: float = 0.5, penalty: float = 0.0):
         super().__init__(env)
         self.scale = _check_scale(scale)
+        self.penalty = _check_scale(penalty)
         self.base = make_base_controller(base, env)
         self._obs = None
         self._start = True
@@ -103,6 +108,8 @@ class ResidualWrapper(gym.Wrapper):
         self._start = False
         env_action = _combine(base_action, action, self.scale)
         obs, reward, terminated, truncated, info = self.env.step(env_action)
+        if self.penalty:
+            reward = float(reward) - self.penalty * float(np.mean(np.square(np.clip(action, -1.0, 1.0))))
         self._obs = obs
         info = dict(info, base_action=np.asarray(base_action, dtype=np.float32), env_action=env_action)
         return obs, reward, terminated, truncated, info
@@ -115,9 +122,11 @@ class VecResidualWrapper(VecEnvWrapper):
     takes a batch ``(n_envs, n_obs)`` with per-env ``episode_start``.
     """
 
-    def __init__(self, venv, base="lead_pd", scale: float = 0.5):
+    def __init__(self, venv, base="lead_pd", scale: float = 0.5, penalty: float = 0.0):
         super().__init__(venv)
         self.scale = _check_scale(scale)
+        self.penalty = _check_scale(penalty)
+        self._residual = None
         self.base = make_base_controller(base, venv)
         self._obs = None
         self._starts = np.ones(self.num_envs, dtype=bool)
@@ -133,10 +142,15 @@ class VecResidualWrapper(VecEnvWrapper):
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         base_actions, _ = self.base.predict(self._obs, episode_start=self._starts, deterministic=True)
+        self._residual = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
         self.venv.step_async(_combine(base_actions, actions, self.scale))
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
+        if self.penalty and self._residual is not None:
+            # the residual's own cost: it moves off the base controller only where that pays
+            rewards = rewards - np.float32(self.penalty) * np.mean(np.square(self._residual), axis=-1).astype(
+                np.float32)
         self._obs = obs
         self._starts = np.asarray(dones, dtype=bool).copy()  # SB3 VecEnvs return the reset obs of finished envs
         return obs, rewards, dones, infos
@@ -172,6 +186,10 @@ class ResidualPolicy:
         observe = getattr(model, "observe", None) or getattr(base_controller, "observe", None)
         if observe is not None:
             self.observe = observe  # the evaluator builds its env in this observation mode
+        overrides = {**dict(getattr(base_controller, "env_overrides", None) or {}),
+                     **dict(getattr(model, "env_overrides", None) or {})}
+        if overrides:
+            self.env_overrides = overrides  # e.g. the guideway preview both read
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         base_action, _ = self.base.predict(observation, episode_start=episode_start, deterministic=True)

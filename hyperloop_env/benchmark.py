@@ -317,17 +317,7 @@ def _write_report(d: Path, result, metrics, records, curve):
         w.writeheader()
         w.writerows(rows)
     (d / "metrics.json").write_text(json.dumps(_jsonable(result), indent=2))
-    figs = {}
-    (d / "figures").mkdir()
-    for sc in result["meta"]["scenarios"]:
-        p1 = f"figures/psd_{sc}.png"
-        report.plot_psds(metrics, sc, d / p1, curve)
-        p2 = f"figures/time_{sc}.png"
-        report.plot_time_responses(records, sc, d / p2)
-        figs[sc] = {"PSD vs UTACV": p1, "time response": p2}
-    figs["spread"] = "figures/seed_spread.png"
-    report.plot_seed_spread(metrics, d / figs["spread"])
-    report.write_markdown(d / "report.md", result["summary"], result["meta"], figs, result["meta"]["reference"])
+    report.write_report(d, result, metrics, records, curve)
 
 
 def evaluate_summary(policy, env_id: str, env_kwargs: dict, scenarios=("roughness",), seeds=None) -> dict:

@@ -44,7 +44,7 @@ import numpy as np
 from . import criteria, spectra, stats
 
 __all__ = ["parse_seed_spec", "EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize",
-           "actuator_saturation_fraction", "EVAL_SEED_BASE"]
+           "actuator_saturation_fraction", "damper_hf_power_share", "actuator_command_bias", "EVAL_SEED_BASE"]
 
 #: evaluation seeds start here; training seeds stay below (disjoint by construction)
 EVAL_SEED_BASE = 1_000_000
@@ -132,6 +132,8 @@ class EpisodeMetrics:
     cost_violation_steps: float  # a count; float so that "no cost signal" can be NaN
     episode_length_s: float
     actuator_saturation_fraction: float = math.nan  # of the steps x corners with |actuator action| >= 0.999
+    damper_hf_power_share: float = math.nan  # of the damper command's (mean-removed) power above 20 Hz
+    actuator_command_bias: float = math.nan  # |time mean| of the actuator command (action units), mean over corners
     psd_frequencies_hz: np.ndarray = field(repr=False, default=None)
     psd_g2_per_hz: np.ndarray = field(repr=False, default=None)
 
@@ -268,6 +270,40 @@ def actuator_saturation_fraction(actions) -> float:
     return float(np.mean(np.abs(a[:, 0::2]) >= SATURATION_THRESHOLD))
 
 
+#: the damper command's power above this [Hz] counts as dither (the damper's own 10 Hz lag cannot follow it)
+DITHER_HZ = 20.0
+
+
+def damper_hf_power_share(actions, dt_s: float, above_hz: float = DITHER_HZ) -> float:
+    """Share of the damper commands' power above ``above_hz`` (Welch PSD, mean removed), over the corners.
+
+    ``actions`` (T, n_act), per corner ``[actuator, damper]``: the damper channels are 1, 3, ….
+    NaN for a record too short for a spectrum or a damper command that never changes.
+    """
+    from scipy import signal
+
+    if actions is None:
+        return math.nan
+    a = np.asarray(actions, dtype=np.float64)
+    if a.ndim != 2 or a.shape[0] < 64 or a.shape[1] < 2:
+        return math.nan
+    f, p = signal.welch(a[:, 1::2].T, fs=1.0 / dt_s, nperseg=min(256, a.shape[0]), detrend="constant", axis=-1)
+    total = float(np.sum(p))
+    if not math.isfinite(total) or total <= 1e-30:
+        return math.nan
+    return float(np.sum(p[:, f > above_hz]) / total)
+
+
+def actuator_command_bias(actions) -> float:
+    """|time mean| of each actuator command (action units, channels 0, 2, …), averaged over the corners."""
+    if actions is None:
+        return math.nan
+    a = np.asarray(actions, dtype=np.float64)
+    if a.ndim != 2 or a.shape[0] == 0:
+        return math.nan
+    return float(np.mean(np.abs(np.mean(a[:, 0::2], axis=0))))
+
+
 def episode_metrics(rec: EpisodeRecord, curve: criteria.ComfortCurve | None = None,
                     band_hz: tuple[float, float] = (0.5, 20.0)) -> EpisodeMetrics:
     """All metrics of one episode (see the module docstring for the conventions)."""
@@ -325,6 +361,8 @@ def episode_metrics(rec: EpisodeRecord, curve: criteria.ComfortCurve | None = No
         cost_violation_steps=cost_steps,
         episode_length_s=float(T * rec.dt_s),
         actuator_saturation_fraction=actuator_saturation_fraction(rec.actions),
+        damper_hf_power_share=damper_hf_power_share(rec.actions, rec.dt_s),
+        actuator_command_bias=actuator_command_bias(rec.actions),
         psd_frequencies_hz=f_out,
         psd_g2_per_hz=p_out,
     )

@@ -259,8 +259,14 @@ def _plots(d: Path, board: dict) -> dict:
         ax.set_xlabel("normalised score" if key != "optimality_gap" else "gap below 1 (lower is better)")
     axes[0].set_yticks(range(len(names)))
     axes[0].set_yticklabels(names)
+    from matplotlib.patches import Patch
+
+    kinds = [k for k in ("model", "reference", "baseline", "zero") if any(r["kind"] == k for r in rows)]
+    labels = {"model": "learned", "reference": "reference (score 1)", "baseline": "classical", "zero": "zero (score 0)"}
+    fig.legend(handles=[Patch(color=colours[k], alpha=0.45, label=labels[k]) for k in kinds], loc="lower center",
+               ncol=len(kinds), fontsize=8, frameon=False)
     fig.suptitle("Aggregate scores, 95 % stratified-bootstrap CIs (0 = passive, 1 = best reference)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(d / figs["aggregates"], dpi=150)
     plt.close(fig)
 
@@ -293,6 +299,10 @@ def _plots(d: Path, board: dict) -> dict:
     fig, ax = plt.subplots(figsize=(0.8 * len(cols) + 3.0, 0.32 * len(conds) + 1.6))
     im = ax.imshow(np.clip(M, -1.0, 1.5), cmap="RdYlGn", vmin=-1.0, vmax=1.5, aspect="auto")
     for i in range(M.shape[0]):
+        if not board["score"]["conditions"][conds[i]]["scored"]:
+            ax.text((M.shape[1] - 1) / 2, i, "not scored (passive does not move: compare the absolute Wk)",
+                    ha="center", va="center", fontsize=7, color="0.35")
+            continue
         for j in range(M.shape[1]):
             if np.isfinite(M[i, j]):
                 ax.text(j, i, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=7)

@@ -2,20 +2,29 @@
 # With n_envs > 1, PPO steps the native batched vector env (hyperloop_env.envs.sb3.make_sb3_vec_env).
 
 hyperloop_env/HyperloopPod-v1:
+  # The default of `python train.py`: a residual on LQG (the Kalman filter + tuned LQR of baselines.lqg, rebuilt
+  # for each condition), trained on a mixture of every condition of the standard suite (agents.conditions: groups
+  # of 8 pods draw a condition per episode, seeds below 1,000,000; the suite's seeds are >= 3,000,000), then
+  # benchmarked on the suite (leaderboard.md in the run directory). Why this structure and these numbers
+  # (docs/benchmarks.md, "The shipped policy"): a plain PPO/SAC agent on the mixture stays far above LQG within
+  # the 15-minute budget, and a residual with more authority passes sensor noise on to the actuators
+  # (flat track: residual scale 0.2 gave 4.7x lead_pd's Wk; 0.1 with the penalty 1.4x; this 0.05: see the docs).
   env_kwargs:
     actuators: physical
     observe: sensors
     scenario: roughness
-  # Speed of PPO.learn on the native vector env (make_sb3_vec_env), 2-core VM, 1 torch thread, this net,
-  # VecNormalize; env-steps/s (noisy: other jobs shared the cores):
-  #   n_envs 16, n_steps 128, batch 512,  5 epochs: 3300
-  #   n_envs 32, n_steps 128, batch 1024, 5 epochs: 3200-4300 (10 epochs: 3900)
-  #   n_envs 64, n_steps 64,  batch 1024, 5 epochs: 7100-7500   <- chosen (4096 steps per update, 4 minibatches)
-  #   n_envs 64, n_steps 128, batch 2048, 5 epochs: 7800
-  # 3M steps: ~7 min at 7000/s.
-  n_timesteps: 3000000
+    reward_weighting: wk  # the comfort term on ISO 2631-1 Wk, the suite's score metric
+  conditions: suite:standard
+  condition_group_size: 8
+  residual: true
+  residual_base: lqg
+  residual_scale: 0.05
+  residual_penalty: 0.5
+  # Speed here (2-core VM, 1 torch thread, 64 pods, the LQG base batched per group): 5,600-8,500 env-steps/s
+  # (the low end beside other jobs). 5M steps: ~10 min, plus ~2 min for the suite on 2 worker processes.
+  n_timesteps: 5000000
   policy: MlpPolicy
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)"
   n_envs: 64
   n_steps: 64
   batch_size: 1024
@@ -27,11 +36,11 @@ hyperloop_env/HyperloopPod-v1:
   ent_coef: 0.0
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   frame_stack: 1
-  residual: false
-  eval_freq: 200000
+  eval_freq: 1000000
   eval_seeds: 2
-  checkpoint_freq: 500000
+  checkpoint_freq: 1000000
   benchmark_seeds: 5
+  benchmark_suite: standard
 
 hyperloop_env/QuarterSuspension-v1:
   env_kwargs: {}

@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r = p.add_argument_group("one run")
     r.add_argument("--algo", choices=cfg.ALGOS, default=None,
-                   help="algorithm (default sac); several, comma-separated (sac,ppo), make a sweep")
+                   help="algorithm (default ppo: the residual on LQG over the standard suite's conditions, "
+                        "agents/hyperparams/ppo.yml); several, comma-separated (sac,ppo), make a sweep")
     r.add_argument("--env", default=None, help=f"env id (default {DEFAULT_ENV})")
     r.add_argument("--timesteps", type=_positive_int, default=None, help="total env steps (overrides n_timesteps)")
     r.add_argument("--seed", type=int, default=0, help="training seed (the envs use seed .. seed+n_envs-1, "

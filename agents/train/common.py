@@ -6,6 +6,9 @@ import sys
 
 
 DEFAULT_ENV = "hyperloop_env/HyperloopPod-v1"
+#: the algorithm of a plain ``python train.py`` (agents/hyperparams/ppo.yml: the residual on LQG over the suite's
+#: conditions; PPO steps 64 pods of the native vector env, some 60x SAC's env steps per second here)
+DEFAULT_ALGO = "ppo"
 BASELINES = ("passive", "lead", "lead_pd", "skyhook", "lqr", "lqg", "preview_lqr", "mpc")
 CHECKPOINT_PREFIX = "rl_model"
 EXIT_INTERRUPTED = 130

@@ -73,7 +73,13 @@ def run_final_suite(agent_name: str, model_path: Path, hp: dict, od: OutputDir, 
     print(f"benchmark: suite {s.name} ({len(s.conditions)} conditions x {len(s.conditions[0].seeds)} held-out "
           f"seeds): {agent_name} beside {', '.join(BASELINES)}", flush=True)
     try:
-        board = suite_mod.run_suite(s, list(BASELINES), {agent_name: str(model_path)}, out_dir=od, progress=progress)
+        import os
+
+        # two worker processes where there are two CPUs: the suite in about half the time (same numbers)
+        workers = min(os.cpu_count() or 1, 4)
+        board = suite_mod.run_suite(s, list(BASELINES), {agent_name: str(model_path)}, out_dir=od, progress=progress,
+                                    backend="local" if workers > 1 else "serial",
+                                    max_workers=workers if workers > 1 else None)
     except OutputDirError as e:
         raise CLIError(str(e), code=1) from None
     _learning_curve(od, model_path.parent / "evaluations.csv", board)

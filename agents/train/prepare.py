@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from .. import config as cfg
-from .common import CLIError, _warn
+from .common import DEFAULT_ALGO, CLIError, _warn
 from .envs import (OVERRIDE_FLAGS, _probe_env, cli_overrides, complete_env_kwargs, env_short_name, make_train_env,
                    resolve_env_id)
 
@@ -52,7 +52,7 @@ def check_name(name: str) -> str:
 
 def resolve_new_run(args) -> RunSettings:
     """The settings of a new run from the command line (raises :class:`CLIError`)."""
-    algo = args.algo or "sac"
+    algo = args.algo or DEFAULT_ALGO
     env_id = resolve_env_id(args.env)
     try:
         hp, sources = cfg.load_hyperparams(algo, env_id, args.config, cli_overrides(args), OVERRIDE_FLAGS,
