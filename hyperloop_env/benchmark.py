@@ -176,11 +176,30 @@ def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, referenc
     summary = summarize(metrics, reference=ref)
     meta = {"env_id": env_id, "env_kwargs": env_kwargs, "controllers": list(built), "scenarios": scenarios,
             "observations": {name: observation_label(pol, env_kwargs) for name, pol in policies.items()},
+            "out_of_distribution": out_of_distribution(built, env_id, env_kwargs, scenarios),
             "seeds": seeds, "reference": ref, "elapsed_s": elapsed, **extra_meta}
     result = {"meta": meta, "summary": summary, "rows": [m.row() for m in metrics]}
     if out is not None:
         out.stage(lambda d: _write_report(d, result, metrics, records, curve))
     return result
+
+
+def out_of_distribution(policies: dict, env_id: str, env_kwargs: dict, scenarios) -> dict:
+    """``{name: {scenario: [reasons]}}`` for the policies that can tell where they were trained
+    (an ``out_of_distribution(env_id, env_kwargs)`` method, as loaded models have); others are left out."""
+    import warnings
+
+    out = {}
+    for name, pol in policies.items():
+        if isinstance(pol, ModelSpec):  # evaluated in a worker; its record is read here
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the CLI warned when it checked the model
+                pol = load_model_policy(pol.path, env_id, env_kwargs, **dict(pol.options))
+        check = getattr(pol, "out_of_distribution", None)
+        if not callable(check):
+            continue
+        out[name] = {sc: list(check(env_id, {**env_kwargs, "scenario": sc})) for sc in scenarios}
+    return out
 
 
 def observation_label(policy, env_kwargs: dict) -> str:

@@ -505,6 +505,17 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
                  f"Seeds: {meta['seeds'][0]}…{meta['seeds'][-1]} ({n_seeds}; {seed_sentence(meta)}). "
                  f"Env arguments: `{meta['env_kwargs']}`.")
     lines.append("")
+    ood = {name: per for name, per in (meta.get("out_of_distribution") or {}).items() if any(per.values())}
+    if ood:
+        lines += ["## Out of the training distribution", "",
+                  "These models are evaluated where they were not trained (allowed; their figures describe a "
+                  "transfer, not their training condition):", ""]
+        for name, per in ood.items():
+            lines.append(f"- **{name}**:")
+            for sc, reasons in per.items():
+                if reasons:
+                    lines.append(f"  - {sc}: {'; '.join(reasons)}")
+        lines.append("")
     observations = meta.get("observations", {})
     lines += ["## Details per scenario", ""]
     for sc in meta["scenarios"]:

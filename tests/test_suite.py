@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import types
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -223,3 +224,28 @@ def test_conditions_flag_needs_a_suite(capsys):
     with pytest.raises(SystemExit):
         benchmark.main(["--conditions", "nominal"])
     assert "--conditions needs --suite" in capsys.readouterr().err
+
+
+SHIPPED_V0 = Path(__file__).resolve().parents[1] / "agents" / "models" / "sac_HyperloopPod-v0" / "model.zip"
+
+
+def test_a_model_outside_its_training_distribution_is_labelled(tmp_path, capsys):
+    """The v0 model (retired dynamics): warned on the CLI, marked in the leaderboard and in the report."""
+    suite = _write(tmp_path, SMALL.replace("seeds_per_condition: 2", "seeds_per_condition: 1"))
+    out = tmp_path / "out"
+    assert benchmark.main(["--suite", str(suite), "--controllers", "", "--model", f"old={SHIPPED_V0}",
+                           "--out", str(out), "--no-progress", "--bootstrap-reps", "100"]) == 0
+    assert "out of its training distribution in 3 of 3 conditions" in capsys.readouterr().err
+    board = json.loads((out / "leaderboard.json").read_text())
+    row = next(r for r in board["rows"] if r["controller"] == "old")
+    assert row["kind"] == "model" and row["out_of_distribution_conditions"] == ["fast", "nominal", "step"]
+    assert any("scenario='step_1mm'" in r for r in row["out_of_distribution_reasons"]["step"])
+    md = (out / "leaderboard.md").read_text()
+    assert "old †" in md and "## Out of the training distribution" in md and "retired" in md
+    # the plain benchmark labels it too
+    out2 = tmp_path / "bench"
+    assert benchmark.main(["--controllers", "passive", "--model", f"old={SHIPPED_V0}", "--scenarios", "step_1mm",
+                           "--seeds", "1", "--out", str(out2), "--no-progress"]) == 0
+    meta = json.loads((out2 / "metrics.json").read_text())["meta"]
+    assert any("retired" in r for r in meta["out_of_distribution"]["old"]["step_1mm"])
+    assert "## Out of the training distribution" in (out2 / "report.md").read_text()
