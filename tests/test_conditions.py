@@ -1,0 +1,96 @@
+"""Training on a mixture of conditions (agents.conditions.ConditionMixVecEnv)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hyperloop_env
+from agents.conditions import TRAINING_SEED_LIMIT, ConditionMixVecEnv, resolve_conditions
+from hyperloop_env.suite import load_suite
+
+SHORT = {"episode_s": 0.1}  # 20 control steps per episode
+
+
+def test_suite_conditions_resolve_to_env_arguments():
+    conds = resolve_conditions("suite:standard")
+    assert conds == [c.env_kwargs for c in load_suite("standard").conditions]
+    assert resolve_conditions(None) is None
+    assert resolve_conditions([{"speed_m_s": 50.0}]) == [{"speed_m_s": 50.0}]
+    for bad in ("standard", [], [3], {"speed_m_s": 5}):
+        with pytest.raises(ValueError):
+            resolve_conditions(bad)
+
+
+def test_groups_change_condition_at_the_end_of_their_episode():
+    conds = [{"speed_m_s": 50.0}, {"speed_m_s": 250.0}, {"scenario": "step_1mm"}]
+    v = ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, conds, n_envs=4, group_size=2, seed=3)
+    obs = v.reset()
+    assert obs.shape == (4,) + v.observation_space.shape
+    assert v.condition_counts.sum() == 2
+    first = [k for k, _ in v.groups]
+    A = np.zeros((4,) + v.action_space.shape, dtype=np.float32)
+    for t in range(1, 21):
+        v.step_async(A)
+        obs, rew, done, infos = v.step_wait()
+        assert rew.dtype == np.float32 and rew.shape == (4,) and len(infos) == 4
+        if t < 20:
+            assert not done.any()
+    assert done.all()  # the time limit: every pod's episode ends, and its group draws again
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True and info["terminal_observation"].shape == v.observation_space.shape
+    assert v.condition_counts.sum() == 4
+    assert obs.shape == (4,) + v.observation_space.shape and np.all(np.isfinite(obs))
+    # the pool reuses built envs: at most one per condition per group here
+    assert sum(len(x) for x in v._pool.values()) + len(v.groups) <= 2 * len(conds)
+    assert len(first) == 2
+    v.close()
+
+
+def test_draws_follow_the_seed_and_stay_below_the_evaluation_seeds(monkeypatch):
+    from hyperloop_env.envs.sb3 import SB3VecEnvAdapter
+    from hyperloop_env.evaluation import EVAL_SEED_BASE
+
+    conds = [{"speed_m_s": s} for s in (50.0, 100.0, 150.0, 200.0)]
+    seen = []
+    orig = SB3VecEnvAdapter.seed
+
+    def spy(self, seed=None):
+        seen.append(seed)
+        return orig(self, seed)
+
+    monkeypatch.setattr(SB3VecEnvAdapter, "seed", spy)
+
+    def draws(seed):
+        seen.clear()
+        v = ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, conds, n_envs=2, group_size=1, seed=seed)
+        v.reset()
+        ks = [k for k, _ in v.groups]
+        v.close()
+        return ks, [s for s in seen if s != 0]  # 0: the seed every built env starts with
+
+    a, b, c = draws(5), draws(5), draws(6)
+    assert a == b and a != c
+    assert a[1] and all(0 <= s < TRAINING_SEED_LIMIT <= EVAL_SEED_BASE for s in a[1] + c[1])
+
+
+def test_a_residual_group_starts_from_its_base_controller():
+    conds = [{}, {"sensor_delay_steps": 1}]
+    v = ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, conds, n_envs=2, group_size=1, seed=0,
+                           residual=("lead_pd", 0.1, 0.5))
+    v.reset()
+    A = np.ones((2,) + v.action_space.shape, dtype=np.float32)
+    v.step_async(A)
+    _, rew_full, _, _ = v.step_wait()
+    assert np.all(np.isfinite(rew_full))
+    assert all(g.venv.penalty == 0.5 for _, g in v.groups)
+    v.close()
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="multiple of the group size"):
+        ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [{}], n_envs=3, group_size=2)
+    with pytest.raises(ValueError, match="at least one"):
+        ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [], n_envs=2, group_size=1)
+    with pytest.raises(ValueError, match="weights"):
+        ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [{}, {}], n_envs=2, group_size=1, weights=[1, -1])
