@@ -103,9 +103,21 @@ class ConditionMixVecEnv(VecEnv):
         self.weights = w / w.sum()
         self.rng = np.random.default_rng(seed)
         self._pool: dict[int, list[_Group]] = {}
-        first = self._take(0)
-        super().__init__(n_envs, first.venv.observation_space, first.venv.action_space)
-        self._give(0, first)
+        # one group of every condition now (into the pool, so nothing is wasted): a condition that does not
+        # build, or builds with other spaces, fails here and not in the middle of training
+        for k in range(len(self.kwargs)):
+            try:
+                g = self._take(k)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"condition {k} {conditions[k]!r}: {e}") from None
+            if k == 0:
+                obs_space, act_space = g.venv.observation_space, g.venv.action_space
+            elif g.venv.observation_space != obs_space or g.venv.action_space != act_space:
+                raise ValueError(f"condition {k} {conditions[k]!r} has the spaces {g.venv.observation_space}, "
+                                 f"{g.venv.action_space}; condition 0 {obs_space}, {act_space}: a mixture needs "
+                                 "the same observation and action in every condition")
+            self._give(k, g)
+        super().__init__(n_envs, obs_space, act_space)
         self.groups: list[tuple[int, _Group] | None] = [None] * self.n_groups
         self.steps = np.zeros(self.n_groups, dtype=np.int64)
         self.limits = np.zeros(self.n_groups, dtype=np.int64)
@@ -179,9 +191,12 @@ class ConditionMixVecEnv(VecEnv):
         return [seed] * self.num_envs
 
     def get_attr(self, attr_name, indices=None):
-        return [getattr(self, attr_name, None) for _ in self._indices(indices)]
+        value = getattr(self, attr_name)  # AttributeError for an unknown name, as SB3's VecEnvs
+        return [value for _ in self._indices(indices)]
 
     def set_attr(self, attr_name, value, indices=None):
+        if indices is not None and list(self._indices(indices)) != list(range(self.num_envs)):
+            raise NotImplementedError("ConditionMixVecEnv: attributes are shared by all pods (indices=None)")
         setattr(self, attr_name, value)
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):

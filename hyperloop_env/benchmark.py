@@ -149,6 +149,7 @@ def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, referenc
     for sc in scenarios:
         if sc not in SCENARIOS:
             raise ValueError(f"unknown scenario {sc!r}; choose from {', '.join(SCENARIOS)}")
+    ood = out_of_distribution(policies, env_id, env_kwargs, scenarios)  # before the work: a bad model fails here
     if backend != "serial":
         built = dict(policies)  # names and specs are built in the workers
         bar = _progress(len(built) * len(scenarios), progress)
@@ -176,7 +177,7 @@ def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, referenc
     summary = summarize(metrics, reference=ref)
     meta = {"env_id": env_id, "env_kwargs": env_kwargs, "controllers": list(built), "scenarios": scenarios,
             "observations": {name: observation_label(pol, env_kwargs) for name, pol in policies.items()},
-            "out_of_distribution": out_of_distribution(built, env_id, env_kwargs, scenarios),
+            "out_of_distribution": ood,
             "seeds": seeds, "reference": ref, "elapsed_s": elapsed, **extra_meta}
     result = {"meta": meta, "summary": summary, "rows": [m.row() for m in metrics]}
     if out is not None:
@@ -526,7 +527,7 @@ def _main_suite(parser, args) -> int:
             s = dataclasses.replace(s, conditions=tuple(dataclasses.replace(c, seeds=c.seeds[:args.seeds_per_condition])
                                                         for c in s.conditions))
         controllers = [c for c in args.controllers.split(",") if c]
-        suite_mod.check_controllers(s, controllers)
+        rows = suite_mod.check_controllers(s, controllers)  # with the suite's zero and references
     except (suite_mod.SuiteError, KeyError, ValueError) as e:
         parser.error(str(e).strip("'\""))
     models = {}
@@ -534,8 +535,9 @@ def _main_suite(parser, args) -> int:
     for spec in args.model:
         name, _, path = spec.rpartition("=")
         name = name or Path(path).stem
-        if name in models or name in controllers:
-            parser.error(f"two rows are named {name!r}: name the model with NAME=PATH")
+        if name in models or name in rows:
+            parser.error(f"two rows are named {name!r} (the suite evaluates {', '.join(rows)}): name the model "
+                         "with NAME=PATH")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

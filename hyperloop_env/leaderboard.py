@@ -263,8 +263,9 @@ def _plots(d: Path, board: dict) -> dict:
 
     kinds = [k for k in ("model", "reference", "baseline", "zero") if any(r["kind"] == k for r in rows)]
     labels = {"model": "learned", "reference": "reference (score 1)", "baseline": "classical", "zero": "zero (score 0)"}
-    fig.legend(handles=[Patch(color=colours[k], alpha=0.45, label=labels[k]) for k in kinds], loc="lower center",
-               ncol=len(kinds), fontsize=8, frameon=False)
+    if kinds:
+        fig.legend(handles=[Patch(color=colours[k], alpha=0.45, label=labels[k]) for k in kinds],
+                   loc="lower center", ncol=len(kinds), fontsize=8, frameon=False)
     fig.suptitle("Aggregate scores, 95 % stratified-bootstrap CIs (0 = passive, 1 = best reference)", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(d / figs["aggregates"], dpi=150)
@@ -300,8 +301,9 @@ def _plots(d: Path, board: dict) -> dict:
     im = ax.imshow(np.clip(M, -1.0, 1.5), cmap="RdYlGn", vmin=-1.0, vmax=1.5, aspect="auto")
     for i in range(M.shape[0]):
         if not board["score"]["conditions"][conds[i]]["scored"]:
-            ax.text((M.shape[1] - 1) / 2, i, "not scored (passive does not move: compare the absolute Wk)",
-                    ha="center", va="center", fontsize=7, color="0.35")
+            why = board["score"]["conditions"][conds[i]]["why_not"].split(":")[0]
+            ax.text((M.shape[1] - 1) / 2, i, f"not scored ({why})", ha="center", va="center", fontsize=7,
+                    color="0.35")
             continue
         for j in range(M.shape[1]):
             if np.isfinite(M[i, j]):
@@ -330,6 +332,7 @@ def write(d: Path, board: dict, metrics, records) -> None:
                        "conditions": board["suite"]["conditions"], "seeds": sorted({s for c in board["suite"]
                                                                                     ["conditions"] for s in c["seeds"]}),
                        "reference": zero, "elapsed_s": board["elapsed_s"],
+                       "seeds_per_scenario": len(board["suite"]["conditions"][0]["seeds"]),
                        "observations": {r["controller"]: r["observes"] for r in board["rows"]}},
               "summary": summarize(metrics, reference=zero), "rows": []}
     result["rows"] = [m.row() for m in metrics]
@@ -339,8 +342,9 @@ def write(d: Path, board: dict, metrics, records) -> None:
     (d / "leaderboard.md").write_text(markdown(board, figs))
     with open(d / "scores.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["controller", "condition", "seed_index", "score"])
+        w.writerow(["controller", "condition", "seed", "score"])
+        seeds = {c["name"]: c["seeds"] for c in board["suite"]["conditions"]}
         for ctrl, per in board["scores"].items():
             for c, vals in per.items():
-                for i, v in enumerate(vals):
-                    w.writerow([ctrl, c, i, v])
+                for s, v in zip(sorted(seeds[c]), vals):  # scores are in seed order
+                    w.writerow([ctrl, c, s, v])

@@ -489,7 +489,7 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
     """
     path = Path(path)
     finding = compute_finding(summary, meta, reference, metrics)
-    n_seeds = len(meta["seeds"])
+    n_seeds = int(meta.get("seeds_per_scenario") or len(meta["seeds"]))  # a suite: each condition its own seeds
     lines = [f"# Benchmark report: {meta['env_id']}", "", "## Finding", ""]
     lines += finding_lines(finding)
     lines.append("")
@@ -501,9 +501,14 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
     lines.append("")
     lines += summary_table_lines(summary, meta, reference)
     lines.append("")
-    lines.append(f"Controllers: {', '.join(meta['controllers'])}. Scenarios: {', '.join(meta['scenarios'])}. "
-                 f"Seeds: {meta['seeds'][0]}…{meta['seeds'][-1]} ({n_seeds}; {seed_sentence(meta)}). "
-                 f"Env arguments: `{meta['env_kwargs']}`.")
+    if meta.get("conditions"):  # a suite's per-condition report: the seeds and env arguments differ by condition
+        lines.append(f"Controllers: {', '.join(meta['controllers'])}. Conditions of suite `{meta.get('suite')}`: "
+                     f"{', '.join(meta['scenarios'])}, {n_seeds} held-out seeds each; their env arguments and "
+                     "seeds: [leaderboard.md](leaderboard.md#conditions).")
+    else:
+        lines.append(f"Controllers: {', '.join(meta['controllers'])}. Scenarios: {', '.join(meta['scenarios'])}. "
+                     f"Seeds: {meta['seeds'][0]}…{meta['seeds'][-1]} ({n_seeds}; {seed_sentence(meta)}). "
+                     f"Env arguments: `{meta['env_kwargs']}`.")
     lines.append("")
     ood = {name: per for name, per in (meta.get("out_of_distribution") or {}).items() if any(per.values())}
     if ood:

@@ -7,8 +7,12 @@ acceleration ``x`` (ISO 2631-1; :mod:`hyperloop_env.criteria`)::
 
 with ``P_c`` the zero controller's (passive) mean over the condition's seeds and ``B_c``
 the lowest mean among the references (the strong controllers of the references issue:
-tuned LQR, LQG, preview LQR, MPC) that ended no episode early in ``c`` (all of them when
-every one did). So 0 is passive, 1 the best reference in that condition, above 1 better
+tuned LQR, LQG, preview LQR, MPC) that ended no episode early in ``c``; ``P_c`` is over the
+zero controller's whole episodes only (passive leaves the gap range on some rough tracks).
+A condition where every zero episode or every reference ended early is not scored. The
+anchors come from the same seeds as the scores and are not resampled, and the best
+reference is picked on them: its interval is optimistic, and the zero's mean is 0 by
+construction (less its early ends, which score as failures). So 0 is passive, 1 the best reference in that condition, above 1 better
 than every reference, below 0 worse than passive. An episode that ends early (contact,
 travel, gap range, pitch or a non-finite state) scores :data:`FAILURE_SCORE`, whatever its
 acceleration: a truncated episode's Wk covers less track and would flatter it. Scores
@@ -23,9 +27,9 @@ condition is left out of the aggregates with the reason recorded.
 Aggregates follow Agarwal et al., *Deep RL at the edge of the statistical precipice*
 (NeurIPS 2021), through their library ``rliable``: the interquartile mean over all
 (condition, seed) scores with 95 % stratified-bootstrap confidence intervals (seeds
-resampled within each condition), the mean, the median, the optimality gap (mean
-shortfall below 1), and the performance profile (the fraction of episodes scoring above
-each threshold τ).
+resampled within each condition), the mean, the median of the per-condition mean scores
+(rliable's ``aggregate_median``), the optimality gap (mean shortfall below 1), and the
+performance profile (the fraction of episodes scoring above each threshold τ).
 """
 
 from __future__ import annotations
@@ -51,7 +55,8 @@ PROFILE_TAUS = np.linspace(-1.0, 1.5, 101)
 
 
 def _failed(m) -> bool:
-    return m.termination not in (None, "time_limit")
+    """Ended early (or gave no finite comfort figure): a failure."""
+    return m.termination not in (None, "time_limit") or not math.isfinite(m.wk_rms_m_s2)
 
 
 def score_table(metrics, conditions, zero: str, references, key: str = "wk_rms_m_s2") -> dict:
@@ -71,18 +76,24 @@ def score_table(metrics, conditions, zero: str, references, key: str = "wk_rms_m
         zs = groups.get((zero, cond))
         if not zs:
             raise ValueError(f"condition {cond!r}: the zero controller {zero!r} was not evaluated")
-        P = float(np.mean([getattr(m, key) for m in zs]))
+        # the anchors come from whole episodes only: a truncated one's Wk covers less track
+        whole = [getattr(m, key) for m in zs if not _failed(m)]
+        P = float(np.mean(whole)) if whole else math.nan
         cands = []
         for r in references:
             rs = groups.get((r, cond))
             if not rs:
                 raise ValueError(f"condition {cond!r}: the reference {r!r} was not evaluated")
-            cands.append((any(_failed(m) for m in rs), float(np.mean([getattr(m, key) for m in rs])), r))
-        clean = [c for c in cands if not c[0]] or cands
-        _, B, best = min(clean, key=lambda c: c[1])
+            if not any(_failed(m) for m in rs):
+                cands.append((float(np.mean([getattr(m, key) for m in rs])), r))
+        B, best = min(cands) if cands else (math.nan, None)
         span = P - B
-        scored = math.isfinite(span) and span > MIN_SPAN * abs(P) and span > 0 and P >= MIN_ZERO_WK_M_S2
-        if P < MIN_ZERO_WK_M_S2:
+        scored = (math.isfinite(span) and span > MIN_SPAN * abs(P) and span > 0 and P >= MIN_ZERO_WK_M_S2)
+        if not whole:
+            why = f"every episode of {zero} ended early: no zero point"
+        elif best is None:
+            why = "every reference ended an episode early: no whole-episode best"
+        elif P < MIN_ZERO_WK_M_S2:
             why = (f"{zero} moves by {P:.2g} m/s² (below {MIN_ZERO_WK_M_S2:g}): nothing to gain, only noise to add; "
                    "compare the absolute Wk")
         else:
@@ -115,6 +126,8 @@ def score_matrices(table: dict) -> tuple[dict[str, np.ndarray], list[str]]:
     """
     scored = [c for c, i in table["conditions"].items() if i["scored"]]
     mats = {}
+    if not scored:
+        return mats, scored
     for ctrl, per in table["scores"].items():
         have = [c for c in scored if c in per]
         if len(have) != len(scored):
@@ -137,20 +150,38 @@ def _aggregate_fn():
     return fn
 
 
+class _seeded:
+    """numpy's global generator seeded for a block, and restored after it (rliable draws from it)."""
+
+    def __init__(self, seed: int):
+        self.seed = seed
+
+    def __enter__(self):
+        self.state = np.random.get_state()
+        np.random.seed(self.seed)
+
+    def __exit__(self, *exc):
+        np.random.set_state(self.state)
+        return False
+
+
 def aggregate(table: dict, reps: int = 2000, seed: int = 0, confidence: float = 0.95) -> dict:
     """Point estimates and stratified-bootstrap CIs of :data:`AGGREGATES` per controller (rliable).
 
-    Returns ``{controller: {metric: {"value", "low", "high"}}}``. ``seed`` fixes the bootstrap.
+    Returns ``{controller: {metric: {"value", "low", "high"}}}``. ``seed`` fixes the bootstrap;
+    each controller's resamples are drawn from that seed on their own, so a row's interval does not
+    depend on which other rows are in the table.
     """
     from rliable import library as rly
 
     mats, scored = score_matrices(table)
     if not mats or not scored:
         return {}
-    np.random.seed(seed)  # rliable draws from numpy's global generator (arch's bootstrap)
-    points, cis = rly.get_interval_estimates(mats, _aggregate_fn(), reps=reps, confidence_interval_size=confidence)
     out = {}
-    for ctrl in mats:
+    for ctrl, mat in mats.items():
+        with _seeded(seed):
+            points, cis = rly.get_interval_estimates({ctrl: mat}, _aggregate_fn(), reps=reps,
+                                                     confidence_interval_size=confidence)
         out[ctrl] = {name: {"value": float(points[ctrl][i]), "low": float(cis[ctrl][0, i]),
                             "high": float(cis[ctrl][1, i])} for i, name in enumerate(AGGREGATES)}
     return out
@@ -163,11 +194,13 @@ def performance_profiles(table: dict, taus=PROFILE_TAUS, reps: int = 1000, seed:
     mats, _ = score_matrices(table)
     if not mats:
         return {}
-    np.random.seed(seed)
-    dist, dist_ci = rly.create_performance_profile(mats, np.asarray(taus), reps=reps)
-    return {"taus": [float(t) for t in taus],
-            "profiles": {c: {"fraction": [float(v) for v in dist[c]], "low": [float(v) for v in dist_ci[c][0]],
-                             "high": [float(v) for v in dist_ci[c][1]]} for c in mats}}
+    profiles = {}
+    for c, mat in mats.items():
+        with _seeded(seed):
+            dist, dist_ci = rly.create_performance_profile({c: mat}, np.asarray(taus), reps=reps)
+        profiles[c] = {"fraction": [float(v) for v in dist[c]], "low": [float(v) for v in dist_ci[c][0]],
+                       "high": [float(v) for v in dist_ci[c][1]]}
+    return {"taus": [float(t) for t in taus], "profiles": profiles}
 
 
 def condition_means(table: dict) -> dict:

@@ -23,10 +23,13 @@ The file (``hyperloop_env/suites/standard.yaml`` is the model for one)::
         speed_ramp: {start_m_s: 150.0, rate_m_s2: -max}
       - name: step_1mm
         scenario: step_1mm
-        seeds: [7, 8, 9]                 # explicit seeds instead of the derived ones
+        seeds: [3900000, 3900001, 3900002, 3900003, 3900004]   # explicit seeds (as many as the others)
 
 Everything is checked before any work: unknown keys, types, duplicate names or seeds,
-and every condition's env is built once (its own error, naming the condition).
+the same number of seeds in every condition (the stratified bootstrap resamples seeds
+within each condition), and every condition's env is built once (its own error, naming
+the condition). Seeds below 2,000,000 are accepted (a user's suite), but the project trains
+below 1,000,000 and evaluates during training from 1,000,000: such seeds are not held out.
 """
 
 from __future__ import annotations
@@ -182,7 +185,9 @@ def _condition(raw, k: int, top: dict, where: str, env_id: str, taken_names: set
         raise SuiteError(f"{cw}.name: {name!r} is used twice")
     taken_names.add(name)
     cw = f"{where}: condition {name!r}"
-    env = raw.get("env") or {}
+    env = raw.get("env", {})
+    if env is None:
+        env = {}
     if not isinstance(env, dict):
         raise SuiteError(f"{cw}.env: expected a mapping of env arguments, got {env!r}")
     env = dict(env)
@@ -245,7 +250,7 @@ def load_suite(name_or_path: str | os.PathLike, check_envs: bool = True) -> Suit
 
     import hyperloop_env  # noqa: F401  (registers the ids)
 
-    if env_id not in gym.registry:
+    if not isinstance(env_id, str) or env_id not in gym.registry:
         raise SuiteError(f"{where}: env_id {env_id!r} is not registered")
     zero = data.get("zero", "passive")
     refs = data.get("references", ["lqr", "lqg", "preview_lqr", "mpc"])
@@ -265,6 +270,11 @@ def load_suite(name_or_path: str | os.PathLike, check_envs: bool = True) -> Suit
         raise SuiteError(f"{where}: conditions: expected a non-empty list")
     taken: set = set()
     conditions = [_condition(raw, k, top, where, env_id, taken) for k, raw in enumerate(raw_conditions)]
+    counts = {len(c.seeds) for c in conditions}
+    if len(counts) != 1:
+        detail = ", ".join(f"{c.name}: {len(c.seeds)}" for c in conditions)
+        raise SuiteError(f"{where}: every condition needs the same number of seeds (the stratified bootstrap "
+                         f"resamples seeds within each condition); got {detail}")
     seen: dict[int, str] = {}
     for c in conditions:
         for s in c.seeds:
@@ -280,9 +290,12 @@ def load_suite(name_or_path: str | os.PathLike, check_envs: bool = True) -> Suit
                 raise SuiteError(f"{where}: condition {c.name!r}: its env arguments do not fit {env_id}: {e}") from None
     version = data.get("version", 1)
     description = data.get("description", "")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise SuiteError(f"{where}: version: expected an integer, got {version!r}")
+    if not isinstance(description, str):
+        raise SuiteError(f"{where}: description: expected text, got {description!r}")
     return Suite(name=name, env_id=env_id, zero=zero, references=tuple(refs), conditions=tuple(conditions),
-                 source=where, description=description if isinstance(description, str) else "",
-                 version=version if isinstance(version, int) else 1)
+                 source=where, description=description, version=version)
 
 
 # --------------------------------------------------------------------------- running a suite
@@ -369,7 +382,7 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
             records.extend(recs)
         table = scores.score_table(metrics, [c.name for c in suite.conditions], suite.zero, suite.references)
         agg = scores.aggregate(table, reps=bootstrap_reps)
-        prof = scores.performance_profiles(table)
+        prof = scores.performance_profiles(table, reps=min(bootstrap_reps, 1000))
         board = leaderboard.build(suite, table, agg, prof, metrics, ood=ood, elapsed_s=elapsed, backend=backend,
                                   models={row: str(path) for row, path in models.items()})
         if od is not None:

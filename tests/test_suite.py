@@ -71,6 +71,10 @@ def _write(tmp_path, text: str):
     ("- just\n- a list\n", "mapping at the top"),
     ("name: x\nconditions: [{name: 'a b'}]\n", "without spaces"),
     ("name: x\nseeds_per_condition: 0\nconditions: [{name: a}]\n", "seeds_per_condition"),
+    ("name: x\nseeds_per_condition: 2\nconditions: [{name: a}, {name: b, seeds: [9, 10, 11]}]\n",
+     "same number of seeds"),
+    ("name: x\nversion: one\nconditions: [{name: a}]\n", "version"),
+    ("name: x\nconditions: [{name: a, env: [1]}]\n", "env"),
 ])
 def test_bad_suite_files_are_refused_with_the_key_named(tmp_path, text, match):
     p = _write(tmp_path, text)
@@ -124,6 +128,31 @@ def test_an_early_end_is_a_failure_and_a_failing_reference_is_not_the_best():
     worse = [_m("y", "c1", i, 50.0) for i in range(4)]
     t = scores.score_table(ms + worse, ["c1"], "passive", ["ref_a", "ref_b"])
     assert t["scores"]["y"]["c1"] == [scores.FAILURE_SCORE] * 4  # clipped at the floor
+
+
+def test_the_zero_point_comes_from_whole_episodes_only():
+    ms = _metrics()
+    # passive leaves the gap range on two seeds of c1 (with a small Wk over its short episode)
+    ms = [(_m("passive", "c1", m.seed, 0.1, "gap_range") if (m.controller, m.scenario) == ("passive", "c1")
+           and m.seed < 2 else m) for m in ms]
+    t = scores.score_table(ms, ["c1", "c2"], "passive", ["ref_a", "ref_b"])
+    P = np.mean([m.wk_rms_m_s2 for m in ms if (m.controller, m.scenario) == ("passive", "c1") and m.seed >= 2])
+    assert t["conditions"]["c1"]["zero"] == pytest.approx(P)
+    assert t["scores"]["passive"]["c1"][:2] == [scores.FAILURE_SCORE] * 2
+    every = [(_m("passive", "c2", m.seed, 0.1, "contact") if (m.controller, m.scenario) == ("passive", "c2")
+              else m) for m in ms]
+    t = scores.score_table(every, ["c2"], "passive", ["ref_a", "ref_b"])
+    assert not t["conditions"]["c2"]["scored"] and "no zero point" in t["conditions"]["c2"]["why_not"]
+
+
+def test_a_rows_interval_does_not_depend_on_the_other_rows():
+    t = scores.score_table(_metrics(), ["c1", "c2"], "passive", ["ref_a", "ref_b"])
+    full = scores.aggregate(t, reps=200)
+    alone = dict(t, scores={"x": t["scores"]["x"]})
+    assert scores.aggregate(alone, reps=200)["x"] == full["x"]
+    state = np.random.get_state()[1].copy()
+    scores.aggregate(t, reps=50)
+    assert np.array_equal(np.random.get_state()[1], state)  # the caller's global generator is left as it was
 
 
 def test_a_condition_without_comfort_to_gain_is_not_scored():
@@ -249,3 +278,21 @@ def test_a_model_outside_its_training_distribution_is_labelled(tmp_path, capsys)
     meta = json.loads((out2 / "metrics.json").read_text())["meta"]
     assert any("retired" in r for r in meta["out_of_distribution"]["old"]["step_1mm"])
     assert "## Out of the training distribution" in (out2 / "report.md").read_text()
+
+
+def test_a_suite_with_nothing_scored_still_writes_its_leaderboard(tmp_path):
+    out = tmp_path / "flat"
+    assert benchmark.main(["--suite", "standard", "--conditions", "flat_track", "--seeds-per-condition", "1",
+                           "--controllers", "lead_pd", "--out", str(out), "--no-progress"]) == 0
+    board = json.loads((out / "leaderboard.json").read_text())
+    assert not board["score"]["conditions"]["flat_track"]["scored"]
+    assert all(r["iqm"] is None for r in board["rows"])
+    assert board["condition_wk_rms_m_s2"]["lead_pd"]["flat_track"] > 1e-4  # the absolute noise floor, reported
+    assert "Not scored (flat_track" in (out / "leaderboard.md").read_text()
+
+
+def test_a_model_may_not_take_the_name_of_a_suite_row(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        benchmark.main(["--suite", "standard", "--controllers", "", "--model", f"passive={SHIPPED_V0}",
+                        "--out", str(tmp_path / "o"), "--no-progress"])
+    assert "two rows are named 'passive'" in capsys.readouterr().err

@@ -30,8 +30,11 @@ class RunSettings:
     name: str
 
     @property
-    def training_seeds(self) -> list[int]:
-        """The seeds the training envs are reset with (env i: seed + i)."""
+    def training_seeds(self) -> list[int] | None:
+        """The seeds the training envs are reset with (env i: seed + i); None for a mixture of conditions,
+        whose groups draw their seeds anywhere below 1,000,000 (agents.conditions.TRAINING_SEED_LIMIT)."""
+        if self.hp.get("conditions"):
+            return None
         return list(range(self.seed, self.seed + int(self.hp["n_envs"])))
 
 
@@ -85,10 +88,35 @@ def check_run(s: RunSettings, benchmark_seeds=None) -> None:
                                f"{type(e).__name__}: {e}") from None
     finally:
         probe.close()
+    if hp.get("conditions"):
+        # every training condition over env_kwargs builds, with the same spaces (else the mixture fails mid-run)
+        src = where(s.sources, "conditions") or cfg.default_file_label(s.algo)
+        spaces = None
+        for k, cond in enumerate(hp["conditions"]):
+            env = _probe_env(s.env_id, {**hp["env_kwargs"], **cond}, f"{src}: conditions[{k}]")
+            try:
+                sp = (env.observation_space.shape, env.action_space.shape)
+            finally:
+                env.close()
+            if spaces is not None and sp != spaces:
+                raise CLIError(f"{src}: conditions[{k}] {cond!r} gives observation/action shapes {sp}, the first "
+                               f"condition {spaces}: a mixture needs the same observation in every condition")
+            spaces = sp
+    if hp.get("benchmark_suite"):
+        from hyperloop_env.suite import SuiteError, load_suite
+
+        src = where(s.sources, "benchmark_suite") or cfg.default_file_label(s.algo)
+        try:
+            suite = load_suite(hp["benchmark_suite"])
+        except SuiteError as e:
+            raise CLIError(f"{src}: benchmark_suite: {e}") from None
+        if suite.env_id != s.env_id:
+            raise CLIError(f"{src}: benchmark_suite {hp['benchmark_suite']!r} runs on {suite.env_id}, this run trains "
+                           f"on {s.env_id}")
     if s.algo in ("sac", "td3") and hp.get("learning_starts", 100) >= hp["n_timesteps"]:
         _warn(f"learning_starts {hp.get('learning_starts')} >= n_timesteps {hp['n_timesteps']}: "
               f"{s.algo.upper()} will collect random actions only and never update its networks")
-    train = set(s.training_seeds)
+    train = set(s.training_seeds or ())  # a mixture draws below 1,000,000, which the evaluation seeds are not
     for what, seeds in (("eval_seeds (in-training evaluation)", cfg.seed_list(hp["eval_seeds"])),
                         ("benchmark seeds", benchmark_seeds or cfg.seed_list(hp["benchmark_seeds"]))):
         overlap = sorted(train & set(seeds))

@@ -189,7 +189,8 @@ def _train(args) -> int:
             _update_run_json(od, algo=s.algo, env_id=s.env_id, seed=s.seed, name=od.path.name,
                              residual=s.hp["residual"], created=datetime.datetime.now().isoformat(timespec="seconds"),
                              argv=sys.argv[1:], versions=_versions(), checkpoint_format=FORMAT,
-                             training_seeds=s.training_seeds, eval_seeds=cfg.seed_list(s.hp["eval_seeds"]))
+                             training_seeds=s.training_seeds, eval_seeds=cfg.seed_list(s.hp["eval_seeds"]),
+                             **({"training_seeds_below": cfg.EVAL_SEED_BASE} if s.hp.get("conditions") else {}))
             return _learn(od, model, venv, s, args, resumed=False)
     finally:
         venv.close()
@@ -237,7 +238,8 @@ def _resume(args) -> int:
             _warn(f"checkpoint {n} is damaged ({why}): not resumed from, left in place")
         c = _chosen_checkpoint(target, run_dir, found)
         meta = _read_json(run_dir / "run.json")
-        training_seeds = list(meta.get("training_seeds") or s.training_seeds)
+        training_seeds = meta.get("training_seeds") or s.training_seeds  # None: a mixture (drawn below 1,000,000)
+        training_seeds = None if training_seeds is None else list(training_seeds)
         restore_noise = None
         if c is None:
             print(f"{run_dir} has no complete checkpoint: starting the run again from step 0 with its own settings",
@@ -268,7 +270,8 @@ def _resume(args) -> int:
                 env_seed = (seed + steps) % (cfg.EVAL_SEED_BASE - hp["n_envs"])
                 venv = make_train_env(algo, env_id, hp, env_seed,
                                       vecnormalize_path=c.vecnormalize if norm else None)
-                training_seeds += [x for x in range(env_seed, env_seed + hp["n_envs"]) if x not in training_seeds]
+                if training_seeds is not None:
+                    training_seeds += [x for x in range(env_seed, env_seed + hp["n_envs"]) if x not in training_seeds]
                 force_reset = True
             try:
                 model.set_env(venv, force_reset=force_reset)
@@ -290,7 +293,7 @@ def _resume(args) -> int:
             print(f"resuming {run_dir} from {c.model.name} at {steps} steps ({how})", flush=True)
         try:
             _supersede(od, found, steps)
-            fields = {"training_seeds": sorted(training_seeds), "finished": False}
+            fields = {"training_seeds": None if training_seeds is None else sorted(training_seeds), "finished": False}
             if args.timesteps:
                 _write_config(od, algo, env_id, hp)
             _update_run_json(od, **fields)
