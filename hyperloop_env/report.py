@@ -101,6 +101,10 @@ def _ended(entry) -> int:
     return int(entry.get("terminations", entry.get("contacts", 0)))
 
 
+#: a reference whose mean Wk RMS [m/s²] is below this does not move (rounding level): nothing is relative to it
+NO_MOTION_M_S2 = 1e-9
+
+
 def relative_to_reference(summary: dict, controller: str, scenario: str, reference: str | None,
                           key: str = "wk_rms_m_s2") -> tuple[float, float] | None:
     """(relative difference, its CI half width) of ``controller`` against ``reference`` on the same seeds.
@@ -115,7 +119,9 @@ def relative_to_reference(summary: dict, controller: str, scenario: str, referen
     if not d or not ref:
         return None
     base = abs(_num(ref["mean"]))
-    half = _num(d["ci95"]) / base if base > 0 else math.nan
+    if not base > NO_MOTION_M_S2:  # the reference does not move (a flat track, passive): no ratio means anything
+        return None
+    half = _num(d["ci95"]) / base
     return _num(d["relative_difference"]), half
 
 

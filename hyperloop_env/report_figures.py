@@ -223,12 +223,12 @@ def plot_headline(summary: dict, meta: dict, path, reference: str | None = None)
         for ax in axes.flat[len(scenarios):]:
             ax.set_visible(False)
         vs = f"paired difference to {reference}" if reference else "ratio to the best"
-        n_seeds = len(meta["seeds"])
+        n_seeds = int(meta.get("seeds_per_scenario") or len(meta["seeds"]))
         any_early = any(_ended(e) for c in ctrls for e in summary.get(c, {}).values())
         fig.suptitle(f"Wk-weighted RMS body acceleration (ISO 2631-1), mean ± 95 % CI over {n_seeds} "
                      f"seed{'s' if n_seeds != 1 else ''}\nlabels: {vs}; outlined: the lowest with no episode "
                      "ended early" + ("; hatched: some episodes ended early" if any_early else ""), fontsize=8.5)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0, 1, 1 - 0.55 / fig.get_figheight()))  # room for the two-line title
         _save(fig, path)
 
 
