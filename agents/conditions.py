@@ -117,6 +117,7 @@ class ConditionMixVecEnv(VecEnv):
                                  f"{g.venv.action_space}; condition 0 {obs_space}, {act_space}: a mixture needs "
                                  "the same observation and action in every condition")
             self._give(k, g)
+        self.render_mode = None  # the pods are not rendered (SB3's VecEnv asks before it starts)
         super().__init__(n_envs, obs_space, act_space)
         self.groups: list[tuple[int, _Group] | None] = [None] * self.n_groups
         self.steps = np.zeros(self.n_groups, dtype=np.int64)
