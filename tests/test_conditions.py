@@ -94,3 +94,17 @@ def test_bad_arguments_are_refused():
         ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [], n_envs=2, group_size=1)
     with pytest.raises(ValueError, match="weights"):
         ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [{}, {}], n_envs=2, group_size=1, weights=[1, -1])
+
+
+def test_the_default_training_config_is_the_residual_on_lqg_over_the_suite():
+    from agents import config as cfg
+    from agents.train.common import DEFAULT_ALGO
+
+    assert DEFAULT_ALGO == "ppo"
+    hp = cfg.load_hyperparams("ppo", hyperloop_env.POD_ID)
+    suite = load_suite("standard")
+    assert hp["conditions"] == [c.env_kwargs for c in suite.conditions]  # resolved from "suite:standard"
+    assert hp["residual"] and hp["residual_base"] == "lqg" and hp["benchmark_suite"] == "standard"
+    assert hp["n_envs"] % hp["condition_group_size"] == 0
+    with pytest.raises(ValueError, match="conditions"):
+        cfg.validate_hyperparams("ppo", dict(hp, conditions="standard"), {})
