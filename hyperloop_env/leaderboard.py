@@ -287,7 +287,8 @@ def _plots(d: Path, board: dict) -> dict:
     ax.set_ylabel("fraction of episodes with score > τ")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left", ncol=2)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="lower left", ncol=2)
     ax.set_title("Performance profiles (all conditions and seeds), 95 % CIs", fontsize=10)
     fig.tight_layout()
     fig.savefig(d / figs["profiles"], dpi=150)

@@ -228,7 +228,7 @@ def plot_headline(summary: dict, meta: dict, path, reference: str | None = None)
         fig.suptitle(f"Wk-weighted RMS body acceleration (ISO 2631-1), mean ± 95 % CI over {n_seeds} "
                      f"seed{'s' if n_seeds != 1 else ''}\nlabels: {vs}; outlined: the lowest with no episode "
                      "ended early" + ("; hatched: some episodes ended early" if any_early else ""), fontsize=8.5)
-        fig.tight_layout(rect=(0, 0, 1, 1 - 0.55 / fig.get_figheight()))  # room for the two-line title
+        fig.tight_layout(rect=(0, 0, 1, max(0.8, 1 - 0.55 / fig.get_figheight())))  # room for the two-line title
         _save(fig, path)
 
 

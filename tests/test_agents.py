@@ -295,7 +295,9 @@ def _tiny_config(path: Path, algo: str, **extra) -> Path:
     if algo in ("sac", "td3"):
         hp.update(learning_starts=50, batch_size=64, buffer_size=5000, policy_kwargs="dict(net_arch=[32, 32])")
     else:
-        hp.update(n_steps=32, batch_size=64, n_epochs=2, policy_kwargs="dict(net_arch=[32, 32])")
+        # plain PPO on one condition (the default ppo.yml trains the residual on LQG over the suite's conditions)
+        hp.update(n_steps=32, batch_size=64, n_epochs=2, policy_kwargs="dict(net_arch=[32, 32])", conditions=None,
+                  residual=False, benchmark_suite=None)
     hp.update(extra)
     path.write_text(yaml.safe_dump(hp))
     return path
@@ -411,7 +413,7 @@ def test_clear_errors_from_the_command_line(sac_run, tmp_path):
 @pytest.mark.slow
 def test_sigint_saves_a_checkpoint_that_resume_loads(tmp_path):
     conf = _tiny_config(tmp_path / "tiny.yml", "sac", eval_freq=0)
-    cmd = [sys.executable, "train.py", "--no-progress", "--timesteps", "100000", "--config", str(conf),
+    cmd = [sys.executable, "train.py", "--no-progress", "--algo", "sac", "--timesteps", "100000", "--config", str(conf),
            "--out", str(tmp_path), "--name", "int", "--no-benchmark"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ckpt_dir = tmp_path / "int" / "checkpoints"

@@ -41,7 +41,10 @@ def _tiny(path: Path, **extra) -> Path:
 
 
 def _cli(*args, timeout=240) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "train.py", "--no-progress", *map(str, args)]
+    args = [str(a) for a in args]
+    if "--config" in args and not {"--algo", "--resume", "--eval-only"} & set(args):
+        args = ["--algo", "sac", *args]  # the tiny configs here are SAC's (the default algorithm is PPO)
+    cmd = [sys.executable, "train.py", "--no-progress", *args]
     return subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
@@ -427,7 +430,7 @@ def test_legacy_run_directory_is_adopted_not_refused(tiny_run, tmp_path):
 
 def test_sigterm_checkpoints_and_resume_continues(tmp_path):
     conf = _tiny(tmp_path / "tiny.yml", eval_freq=0)
-    cmd = [sys.executable, "train.py", "--no-progress", "--timesteps", "100000", "--config", str(conf),
+    cmd = [sys.executable, "train.py", "--no-progress", "--algo", "sac", "--timesteps", "100000", "--config", str(conf),
            "--out", str(tmp_path), "--name", "term", "--no-benchmark"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ck = tmp_path / "term" / "checkpoints"

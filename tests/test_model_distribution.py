@@ -173,7 +173,7 @@ def test_each_kind_of_outside_reads_clearly():
     assert out_of_distribution(d, POD, {"max_gap_m": 0.07}) == ["max_gap_m=0.07 (trained on None)"]
     assert out_of_distribution(d, POD, {"speed_profile": ([0.0], [150.0])}) == [
         "speed_profile=[[0], [150]] (trained on None)"]  # speed_m_s is unused under the profile
-    assert out_of_distribution(d, POD, {"effort_weight": 0.1}) == ["effort_weight=0.1 (trained on 0.01)"]
+    assert out_of_distribution(d, POD, {"effort_weight": 0.1, "reward_weighting": "wk"}) == []  # reward only
     assert out_of_distribution(d, QUARTER, {}) == [f"env {QUARTER} (trained on {POD})"]
 
 
@@ -394,7 +394,7 @@ def test_a_new_run_records_its_distribution_in_run_json(tmp_path):
         _write_config(od, "sac", POD, hp)
         _update_run_json(od, algo="sac", env_id=POD, seed=0)
     meta = json.loads((tmp_path / "r" / "run.json").read_text())
-    assert meta["training_distribution"] == one({"episode_s": 0.5})
+    assert meta["training_distribution"] == one({"episode_s": 0.5, "reward_weighting": "wk"})  # ppo.yml's
     assert list(meta)[-1] == "training_distribution" and meta["algo"] == "sac"
     with OutputDir(tmp_path / "m", TOOL) as od:
         _write_config(od, "sac", POD, {**hp, "conditions": [{"speed_m_s": 50.0}, {"speed_m_s": 250.0}]})
@@ -418,12 +418,13 @@ def test_train_py_writes_the_distribution_and_eval_only_warns(tmp_path):
     conf = tmp_path / "tiny.yml"
     conf.write_text(yaml.safe_dump({"env_kwargs": {"episode_s": 0.5, "max_episode_steps": 100}, "eval_freq": 0,
                                     "checkpoint_freq": 128, "n_steps": 32, "batch_size": 64, "n_epochs": 1,
-                                    "policy_kwargs": "dict(net_arch=[16])"}))
+                                    "policy_kwargs": "dict(net_arch=[16])",
+                                    "conditions": None, "residual": False, "benchmark_suite": None}))
     train = [sys.executable, "train.py", "--no-progress"]
     subprocess.run([*train, "--algo", "ppo", "--timesteps", "64", "--config", conf, "--out", tmp_path, "--name", "ppo",
                     "--no-benchmark"], cwd=REPO, check=True, capture_output=True, timeout=300)
     meta = json.loads((tmp_path / "ppo" / "run.json").read_text())
-    assert meta["training_distribution"] == one({"episode_s": 0.5})
+    assert meta["training_distribution"] == one({"episode_s": 0.5, "reward_weighting": "wk"})  # ppo.yml's
     r = subprocess.run([*train, "--eval-only", str(tmp_path / "ppo" / "model.zip"),
                         "--env-kwargs", '{"speed_m_s": 250}',
                         "--eval-seeds", "1000000", "--scenarios", "roughness", "--out", tmp_path, "--name", "ev"],

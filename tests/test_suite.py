@@ -296,3 +296,19 @@ def test_a_model_may_not_take_the_name_of_a_suite_row(tmp_path, capsys):
         benchmark.main(["--suite", "standard", "--controllers", "", "--model", f"passive={SHIPPED_V0}",
                         "--out", str(tmp_path / "o"), "--no-progress"])
     assert "two rows are named 'passive'" in capsys.readouterr().err
+
+
+def test_the_local_backend_gives_the_serial_leaderboard(tmp_path):
+    suite = _write(tmp_path, SMALL.replace("seeds_per_condition: 2", "seeds_per_condition: 1"))
+    boards = {}
+    for backend in ("serial", "local"):
+        out = tmp_path / backend
+        extra = ["--workers", "2"] if backend == "local" else []
+        assert benchmark.main(["--suite", str(suite), "--controllers", "lead_pd", "--out", str(out), "--no-progress",
+                               "--bootstrap-reps", "100", "--backend", backend, *extra]) == 0
+        b = json.loads((out / "leaderboard.json").read_text())
+        for k in ("elapsed_s", "backend"):
+            b.pop(k)
+        b["finding"] = [line for line in b["finding"]]
+        boards[backend] = b
+    assert boards["serial"] == boards["local"]
