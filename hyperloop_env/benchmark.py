@@ -547,8 +547,9 @@ def _main_suite(parser, args) -> int:
         models[name] = path
     try:
         OutputDir(args.out, "suite", overwrite=args.overwrite).check()
+        ood = {}
         for name, path in models.items():
-            reasons = suite_mod.out_of_distribution_reasons(s, path, model_opts)
+            reasons = ood[name] = suite_mod.out_of_distribution_reasons(s, path, model_opts)
             bad = {c: r for c, r in reasons.items() if r}
             if bad:
                 first = next(iter(bad.values()))
@@ -558,7 +559,7 @@ def _main_suite(parser, args) -> int:
         board = suite_mod.run_suite(s, controllers, models, backend=args.backend, address=args.address,
                                     max_workers=args.workers, out_dir=args.out, overwrite=args.overwrite,
                                     progress=not args.no_progress, bootstrap_reps=args.bootstrap_reps,
-                                    model_options=model_opts)
+                                    model_options=model_opts, ood=ood)
     except OutputDirError as e:
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2

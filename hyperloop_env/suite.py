@@ -329,12 +329,14 @@ def out_of_distribution_reasons(suite: Suite, model_path: str, options: dict | N
 
 def run_suite(suite: Suite, controllers, models: dict | None = None, backend: str = "serial",
               address: str | None = None, max_workers: int | None = None, out_dir=None, overwrite: bool = False,
-              progress: bool = True, bootstrap_reps: int = 2000, model_options: dict | None = None) -> dict:
+              progress: bool = True, bootstrap_reps: int = 2000, model_options: dict | None = None,
+              ood: dict | None = None) -> dict:
     """Every controller and model in every condition of ``suite``; scores, aggregates and the leaderboard.
 
     ``controllers``: baseline names (the suite's zero and references are added).
     ``models``: ``{row name: path of a model zip}``, loaded per condition with that condition's
-    env arguments (in the worker on the parallel backends). ``out_dir``: where the leaderboard
+    env arguments (in the worker on the parallel backends); ``ood``: their out-of-distribution reasons per
+    condition when the caller has them (else computed here). ``out_dir``: where the leaderboard
     goes (checked before any work; see :mod:`hyperloop_env.outdir`). Returns the leaderboard dict.
     """
     import time
@@ -355,7 +357,9 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
         od = out_dir if isinstance(out_dir, OutputDir) else OutputDir(out_dir, "suite", overwrite=overwrite)
         od.check()
     opts = tuple(sorted(dict(model_options or {}).items()))
-    ood = {row: out_of_distribution_reasons(suite, path, dict(opts)) for row, path in models.items()}
+    given = dict(ood or {})  # reasons a caller already computed (the CLI, which warned with them)
+    ood = {row: given[row] if row in given else out_of_distribution_reasons(suite, path, dict(opts))
+           for row, path in models.items()}
     rows: dict = {n: n for n in names}
     rows.update({row: ModelSpec(str(Path(path).resolve()), opts) for row, path in models.items()})
     args, order = [], []

@@ -394,7 +394,7 @@ def test_a_new_run_records_its_distribution_in_run_json(tmp_path):
         _write_config(od, "sac", POD, hp)
         _update_run_json(od, algo="sac", env_id=POD, seed=0)
     meta = json.loads((tmp_path / "r" / "run.json").read_text())
-    assert meta["training_distribution"] == one({"episode_s": 0.5, "reward_weighting": "wk"})  # ppo.yml's
+    assert meta["training_distribution"] == one({"episode_s": 0.5})
     assert list(meta)[-1] == "training_distribution" and meta["algo"] == "sac"
     with OutputDir(tmp_path / "m", TOOL) as od:
         _write_config(od, "sac", POD, {**hp, "conditions": [{"speed_m_s": 50.0}, {"speed_m_s": 250.0}]})
