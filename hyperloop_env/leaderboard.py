@@ -42,18 +42,19 @@ def format_interval(value: float, low: float, high: float) -> str:
     return f"{value:.{decimals}f} [{low:.{decimals}f}, {high:.{decimals}f}]"
 
 
-def _observes(name: str, model_paths: dict) -> str:
+def _observes(name: str, model_paths: dict, model_labels: dict) -> str:
     from .benchmark import observation_label
 
     if name in model_paths:
-        return "model (its training observation)"
+        return model_labels.get(name, "its training observation") + " (learned)"
     return observation_label(name, {})
 
 
 def build(suite, table: dict, agg: dict, prof: dict, metrics, ood: dict | None = None, elapsed_s: float = math.nan,
-          backend: str = "serial", models: dict | None = None) -> dict:
+          backend: str = "serial", models: dict | None = None, model_labels: dict | None = None) -> dict:
     """The leaderboard as a JSON-able dict (rows sorted by IQM score, best first)."""
     ood = dict(ood or {})
+    model_labels = dict(model_labels or {})
     models = dict(models or {})
     conds = [c.name for c in suite.conditions]
     constant_speed = {c.name for c in suite.conditions if "speed_profile" not in c.env_kwargs}
@@ -76,7 +77,7 @@ def build(suite, table: dict, agg: dict, prof: dict, metrics, ood: dict | None =
             "controller": ctrl,
             "kind": "model" if ctrl in models else ("zero" if ctrl == suite.zero else
                                                     "reference" if ctrl in suite.references else "baseline"),
-            "observes": _observes(ctrl, models),
+            "observes": _observes(ctrl, models, model_labels),
             **{k: a.get(k) for k in sc.AGGREGATES},
             "failures": int(sum(fails.values())),
             "failures_constant_speed": int(sum(v for c, v in fails.items() if c in constant_speed)),

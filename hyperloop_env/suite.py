@@ -327,6 +327,18 @@ def out_of_distribution_reasons(suite: Suite, model_path: str, options: dict | N
     return out
 
 
+def model_observation_label(suite: Suite, model_path: str, options: dict | None = None) -> str:
+    """What a model observes (its training observation, e.g. "state + 0.5 s preview"), read from the loaded model."""
+    import warnings
+
+    from .benchmark import load_model_policy, observation_label
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        policy = load_model_policy(model_path, suite.env_id, suite.conditions[0].rollout_kwargs(), **dict(options or {}))
+    return observation_label(policy, {})
+
+
 def run_suite(suite: Suite, controllers, models: dict | None = None, backend: str = "serial",
               address: str | None = None, max_workers: int | None = None, out_dir=None, overwrite: bool = False,
               progress: bool = True, bootstrap_reps: int = 2000, model_options: dict | None = None,
@@ -360,6 +372,7 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
     given = dict(ood or {})  # reasons a caller already computed (the CLI, which warned with them)
     ood = {row: given[row] if row in given else out_of_distribution_reasons(suite, path, dict(opts))
            for row, path in models.items()}
+    labels = {row: model_observation_label(suite, path, dict(opts)) for row, path in models.items()}
     rows: dict = {n: n for n in names}
     rows.update({row: ModelSpec(str(Path(path).resolve()), opts) for row, path in models.items()})
     args, order = [], []
@@ -388,7 +401,7 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
         agg = scores.aggregate(table, reps=bootstrap_reps)
         prof = scores.performance_profiles(table, reps=min(bootstrap_reps, 1000))
         board = leaderboard.build(suite, table, agg, prof, metrics, ood=ood, elapsed_s=elapsed, backend=backend,
-                                  models={row: str(path) for row, path in models.items()})
+                                  models={row: str(path) for row, path in models.items()}, model_labels=labels)
         if od is not None:
             od.stage(lambda d: leaderboard.write(d, board, metrics, records))
     return board

@@ -268,6 +268,7 @@ def test_a_model_outside_its_training_distribution_is_labelled(tmp_path, capsys)
     board = json.loads((out / "leaderboard.json").read_text())
     row = next(r for r in board["rows"] if r["controller"] == "old")
     assert row["kind"] == "model" and row["out_of_distribution_conditions"] == ["fast", "nominal", "step"]
+    assert row["observes"] == "sensors (learned)"  # read from the loaded model
     assert any("scenario='step_1mm'" in r for r in row["out_of_distribution_reasons"]["step"])
     md = (out / "leaderboard.md").read_text()
     assert "old †" in md and "## Out of the training distribution" in md and "retired" in md
