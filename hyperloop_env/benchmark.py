@@ -453,10 +453,7 @@ def main(argv=None) -> int:
     bad = [s for s in scenarios if s not in SCENARIOS]
     if bad:
         parser.error(f"unknown scenario(s) {bad}; choose from {', '.join(SCENARIOS)}")
-    if args.address and args.backend != "ray":
-        parser.error("--address is a Ray cluster address: it needs --backend ray")
-    if args.workers is not None and args.backend == "serial":
-        parser.error("--workers sets the pool size of --backend local or ray; the serial backend has none")
+    _check_backend_flags(parser, args)
     try:
         check_env_kwargs(args.env, env_kwargs)
     except ValueError as e:
@@ -504,10 +501,16 @@ def main(argv=None) -> int:
     return 0
 
 
+def _check_backend_flags(parser, args) -> None:
+    """--address and --workers only with the backends that use them (the benchmark's and the suite's)."""
+    if args.address and args.backend != "ray":
+        parser.error("--address is a Ray cluster address: it needs --backend ray")
+    if args.workers is not None and args.backend == "serial":
+        parser.error("--workers sets the pool size of --backend local or ray; the serial backend has none")
+
+
 def _main_suite(parser, args) -> int:
     """``--suite``: every controller and model in every condition; the leaderboard."""
-    import warnings
-
     from . import suite as suite_mod
 
     for flag, value in (("--env", args.env), ("--env-kwargs", args.env_kwargs), ("--scenarios", args.scenarios),
@@ -515,10 +518,7 @@ def _main_suite(parser, args) -> int:
         if value is not None:
             parser.error(f"{flag} cannot be combined with --suite: the suite file sets each condition's env, "
                          "scenario and seeds, and scores against its zero and references")
-    if args.address and args.backend != "ray":
-        parser.error("--address is a Ray cluster address: it needs --backend ray")
-    if args.workers is not None and args.backend == "serial":
-        parser.error("--workers sets the pool size of --backend local or ray; the serial backend has none")
+    _check_backend_flags(parser, args)
     try:
         s = suite_mod.load_suite(args.suite)
         if args.conditions:
@@ -530,7 +530,7 @@ def _main_suite(parser, args) -> int:
         rows = suite_mod.check_controllers(s, controllers)  # with the suite's zero and references
     except (suite_mod.SuiteError, KeyError, ValueError) as e:
         parser.error(str(e).strip("'\""))
-    models = {}
+    models, facts = {}, {}
     model_opts = {"without_normalization": True} if args.without_normalization else {}
     for spec in args.model:
         name, _, path = spec.rpartition("=")
@@ -539,18 +539,14 @@ def _main_suite(parser, args) -> int:
             parser.error(f"two rows are named {name!r} (the suite evaluates {', '.join(rows)}): name the model "
                          "with NAME=PATH")
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                load_model_policy(path, s.env_id, s.conditions[0].rollout_kwargs(), **model_opts)
+            facts[name] = suite_mod.inspect_model(s, path, model_opts)  # one load: it fits, and where it was trained
         except (FileNotFoundError, ValueError, OSError) as e:
             parser.error(f"cannot load model {path!r}: {e}")
         models[name] = path
     try:
         OutputDir(args.out, "suite", overwrite=args.overwrite).check()
-        ood = {}
         for name, path in models.items():
-            reasons = ood[name] = suite_mod.out_of_distribution_reasons(s, path, model_opts)
-            bad = {c: r for c, r in reasons.items() if r}
+            bad = {c: r for c, r in facts[name][1].items() if r}
             if bad:
                 first = next(iter(bad.values()))
                 print(f"benchmark: warning: model {name} ({path}) is evaluated out of its training distribution in "
@@ -559,7 +555,7 @@ def _main_suite(parser, args) -> int:
         board = suite_mod.run_suite(s, controllers, models, backend=args.backend, address=args.address,
                                     max_workers=args.workers, out_dir=args.out, overwrite=args.overwrite,
                                     progress=not args.no_progress, bootstrap_reps=args.bootstrap_reps,
-                                    model_options=model_opts, ood=ood)
+                                    model_options=model_opts, model_facts=facts)
     except OutputDirError as e:
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2

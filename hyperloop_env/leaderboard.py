@@ -154,18 +154,6 @@ def finding(board: dict) -> list[str]:
 # --------------------------------------------------------------------------- writing
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
 def markdown(board: dict, figures: dict) -> str:
     rows = board["rows"]
     conds = [c["name"] for c in board["suite"]["conditions"]]
@@ -340,6 +328,8 @@ def write(d: Path, board: dict, metrics, records) -> None:
     result["rows"] = [m.row() for m in metrics]
     _write_report(d, result, metrics, records, None)
     figs = _plots(d, board)
+    from .benchmark import _jsonable
+
     (d / "leaderboard.json").write_text(json.dumps(_jsonable(board), indent=2))
     (d / "leaderboard.md").write_text(markdown(board, figs))
     with open(d / "scores.csv", "w", newline="") as f:

@@ -311,44 +311,37 @@ def check_controllers(suite: Suite, names) -> list[str]:
     return out
 
 
-def out_of_distribution_reasons(suite: Suite, model_path: str, options: dict | None = None) -> dict:
-    """``{condition: [reasons]}`` for a model (its loader's ``out_of_distribution``; empty lists if it has none)."""
-    import warnings
+def inspect_model(suite: Suite, model_path: str, options: dict | None = None) -> tuple[str, dict]:
+    """(what the model observes, ``{condition: [out-of-distribution reasons]}``), from one load of the model.
 
-    from .benchmark import load_model_policy
-
-    out = {}
-    for c in suite.conditions:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # one summary per model instead of a warning per condition
-            policy = load_model_policy(model_path, suite.env_id, c.rollout_kwargs(), **dict(options or {}))
-        check = getattr(policy, "out_of_distribution", None)
-        out[c.name] = list(check(suite.env_id, dict(c.env_kwargs))) if callable(check) else []
-    return out
-
-
-def model_observation_label(suite: Suite, model_path: str, options: dict | None = None) -> str:
-    """What a model observes (its training observation, e.g. "state + 0.5 s preview"), read from the loaded model."""
+    The reasons depend only on the model's training record and each condition's arguments
+    (its loader's ``out_of_distribution``; empty lists if it has none), so one load serves all
+    conditions. Raises the loader's FileNotFoundError / ValueError for a model that cannot be used.
+    """
     import warnings
 
     from .benchmark import load_model_policy, observation_label
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        policy = load_model_policy(model_path, suite.env_id, suite.conditions[0].rollout_kwargs(), **dict(options or {}))
-    return observation_label(policy, {})
+        warnings.simplefilter("ignore")  # the caller summarises the reasons once per model
+        policy = load_model_policy(model_path, suite.env_id, suite.conditions[0].rollout_kwargs(),
+                                   **dict(options or {}))
+    check = getattr(policy, "out_of_distribution", None)
+    reasons = {c.name: list(check(suite.env_id, dict(c.env_kwargs))) if callable(check) else []
+               for c in suite.conditions}
+    return observation_label(policy, {}), reasons
 
 
 def run_suite(suite: Suite, controllers, models: dict | None = None, backend: str = "serial",
               address: str | None = None, max_workers: int | None = None, out_dir=None, overwrite: bool = False,
               progress: bool = True, bootstrap_reps: int = 2000, model_options: dict | None = None,
-              ood: dict | None = None) -> dict:
+              model_facts: dict | None = None) -> dict:
     """Every controller and model in every condition of ``suite``; scores, aggregates and the leaderboard.
 
     ``controllers``: baseline names (the suite's zero and references are added).
     ``models``: ``{row name: path of a model zip}``, loaded per condition with that condition's
-    env arguments (in the worker on the parallel backends); ``ood``: their out-of-distribution reasons per
-    condition when the caller has them (else computed here). ``out_dir``: where the leaderboard
+    env arguments (in the worker on the parallel backends); ``model_facts``: their :func:`inspect_model`
+    results when the caller has them (else computed here). ``out_dir``: where the leaderboard
     goes (checked before any work; see :mod:`hyperloop_env.outdir`). Returns the leaderboard dict.
     """
     import time
@@ -369,10 +362,10 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
         od = out_dir if isinstance(out_dir, OutputDir) else OutputDir(out_dir, "suite", overwrite=overwrite)
         od.check()
     opts = tuple(sorted(dict(model_options or {}).items()))
-    given = dict(ood or {})  # reasons a caller already computed (the CLI, which warned with them)
-    ood = {row: given[row] if row in given else out_of_distribution_reasons(suite, path, dict(opts))
-           for row, path in models.items()}
-    labels = {row: model_observation_label(suite, path, dict(opts)) for row, path in models.items()}
+    given = dict(model_facts or {})  # what a caller already read of each model (the CLI, which warned with it)
+    facts = {row: given[row] if row in given else inspect_model(suite, path, dict(opts)) for row, path in models.items()}
+    labels = {row: f[0] for row, f in facts.items()}
+    ood = {row: f[1] for row, f in facts.items()}
     rows: dict = {n: n for n in names}
     rows.update({row: ModelSpec(str(Path(path).resolve()), opts) for row, path in models.items()})
     args, order = [], []
