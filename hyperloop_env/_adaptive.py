@@ -72,20 +72,33 @@ class AdaptiveKernel:
     mode
         "auto" (choose by measurement), "parallel" or "serial" (always that one).
     min_interval, max_interval
-        Steps between probes of the other mode: reset to ``min_interval`` after a switch,
-        doubled after each probe that loses, at most ``max_interval``. A probe of the parallel
+        Steps between probes of the other mode: reset to ``min_interval`` when a mode that held
+        (for the interval, or :attr:`HOLD` calls) is left because its time rose (the load
+        changed), doubled after each probe that loses and when a mode entered on a probe is left
+        again sooner (the probe won by luck), at most ``max_interval``. A probe of the parallel
         mode on a busy machine costs ~10 serial steps each, so at 512 the probes took ~6 % of a
         loaded run; at 4096 under 1 %, while load arriving is still seen at once (the current
         mode's average) and load leaving within 4096 steps (a few seconds).
     alpha
         Weight of the newest sample in the current mode's moving average.
     margin
-        A probe switches modes when its median time times ``margin`` beats the current mode's
+        A probe switches modes when its slowest call times ``margin`` beats the current mode's
         average; between probes, the current mode is left when its average exceeds ``margin``
-        times the other's last figure (so one slow step on a noisy machine does not switch).
+        times the other's last figure on two calls in a row (so one slow step on a noisy
+        machine does not switch).
     probe_len
-        Consecutive calls of the other mode per probe; their median is its new figure.
+        Consecutive calls of the other mode per probe; the slowest is its new figure.
+
+    Why the slowest call: on the 2-core machine with two CPU-bound processes, the parallel
+    step is bimodal, ~0.6 ms when both threads run and ~8 ms (a time slice) when one was
+    descheduled, in runs of ~3 fast calls (1024 pods, 4,500 calls traced). A probe judged by
+    its median switched to parallel on a lucky pair and paid a stall soon after, dozens of
+    times a run: the auto mode then measured below the serial one (0.071x against 0.083x
+    CartPoleVectorEnv, same run).
     """
+
+    #: calls after which a mode entered on a probe counts as having held (see ``min_interval``)
+    HOLD = 256
 
     def __init__(self, parallel, serial, mode: str = "auto", min_interval: int = 16, max_interval: int = 4096,
                  alpha: float = 0.2, margin: float = 1.2, probe_len: int = 3):
@@ -105,6 +118,8 @@ class AdaptiveKernel:
         self.countdown = 4  # the first calls warm the parallel mode up (thread start, page faults)
         self.calls = {"parallel": 0, "serial": 0}
         self.switches = 0
+        self._since_switch = 0  # calls of the current mode since it was entered
+        self._over = 0  # consecutive calls whose average exceeded the other mode's figure
 
     @property
     def other(self) -> str:
@@ -130,16 +145,24 @@ class AdaptiveKernel:
             if len(self._probe) >= self.probe_len:
                 self._end_probe(name)
         else:
+            self._since_switch += 1
             old = self.estimate[name]
             self.estimate[name] = dt if old is None else old + self.alpha * (dt - old)
             oth = self.estimate[self.other]
-            if oth is not None and self.estimate[name] > self.margin * oth:  # load arrived: the other looks faster
+            # two calls in a row over the other's figure: one slow call (a hiccup of a quiet machine) does not
+            # switch, a time slice lost to other processes (the first call ~8 ms, then the average stays high) does
+            self._over = self._over + 1 if oth is not None and self.estimate[name] > self.margin * oth else 0
+            if self._over >= 2:  # load arrived: the other looks faster
+                # a mode that held a while saw the machine change: probe it again soon. One left after a few
+                # calls was entered on a lucky probe: probe it less often
+                held = self._since_switch >= min(self.interval, self.HOLD)
+                self.interval = self.min_interval if held else min(2 * self.interval, self.max_interval)
                 self._switch()
         return out
 
     def _end_probe(self, name: str) -> None:
-        # the median of a few consecutive calls: one lucky (or unlucky) time slice decides nothing
-        est = float(sorted(self._probe)[len(self._probe) // 2])
+        # the slowest of a few consecutive calls: a mode that stalls once in them loses (see the class notes)
+        est = float(max(self._probe))
         self._probe = None
         self.estimate[name] = est  # a probe replaces the other mode's (stale) figure
         cur = self.estimate[self.current]
@@ -152,7 +175,8 @@ class AdaptiveKernel:
     def _switch(self) -> None:
         self.current = self.other
         self.switches += 1
-        self.interval = self.min_interval
+        self._since_switch = 0
+        self._over = 0
         self.countdown = self.interval
 
     def stats(self) -> dict:

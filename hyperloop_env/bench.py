@@ -237,7 +237,7 @@ def bench_env_ratios(n_envs=1024, rounds=7):
                                                     before_a=lambda: v.reset(seed=next(seeds)), rounds=rounds)
     out["vector_env_steps_s"] = _rate(lambda: v.step(A), batch=n_envs)
     out["cartpole_vector_env_steps_s"] = _rate(lambda: cp.step(ca), batch=n_envs)
-    kernel = v.unwrapped.core._step_fn
+    kernel = v.unwrapped.core._step_out_fn
     out["kernel_choice"] = kernel.stats() if hasattr(kernel, "stats") else {"mode": "fixed"}
     v.close()
     return out

@@ -294,6 +294,15 @@ def _sensor_noise(row, lay, out):
     base = key + np.uint64(np.int64(row[lay[L_NCOUNT]])) * _NOISE_STRIDE * _GOLDEN
     sd = lay[L_NSTD]
     for q in range((no + 1) // 2):
+        j = 2 * q
+        if row[sd + j] == 0.0 and (j + 1 >= no or row[sd + j + 1] == 0.0):
+            # a pair without noise (the pod's velocity estimates 12/13, which _emit overwrites): skip its
+            # log and sqrt (an eighth of the noise, 2 % of a pod-step); the pairs are indexed by q, so the
+            # others draw exactly what they drew before
+            out[j] = 0.0
+            if j + 1 < no:
+                out[j + 1] = 0.0
+            continue
         u = 0.0
         v = 0.0
         s = 0.0
@@ -307,7 +316,6 @@ def _sensor_noise(row, lay, out):
         if not (0.0 < s < 1.0):  # never in practice; keep the output finite and bounded
             u, v, s = 0.6, 0.0, 0.36
         f = math.sqrt(-2.0 * math.log(s) / s)
-        j = 2 * q
         out[j] = row[sd + j] * u * f
         if j + 1 < no:
             out[j + 1] = row[sd + j + 1] * v * f
@@ -406,75 +414,129 @@ def _finish(row, lay, dt, st):
         row[lay[L_TIME]] = row[lay[L_ELAPSED]] * dt
 
 
-def _make_task_steps(parallel):
-    rng_ = numba.prange if parallel else range
-
-    def pod_task_step(fb, lay, grids, dt, nsub):
-        """Physics + reward + termination + observation for B pods; per-pod column ``a`` = V_ref, ``b`` = dV_ref/dt."""
-        S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
-        ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
-        for b in rng_(fb.shape[0]):
-            row = fb[b]
-            act, p, feats, task = _blocks(row, lay)
-            if not _finite_row(act):
-                row[lay[L_STATUS]] = -1.0
-                continue
-            y = row[S0:S0 + ns]
-            sig = row[G0:G0 + ng]
-            vref = row[lay[L_A]]
-            dvref = row[lay[L_B]]
-            _pod_advance(y, vref, dvref, act, p, grids[b], row[lay[L_X0]], row[lay[L_DX]], feats, dt, nsub, sig)
-            if not _finite_row(y):
-                _non_finite(row, lay, task, T0)
-                _finish(row, lay, dt, 3.0)
-                continue
-            r, st = _reward_and_status(sig, p, task, 2, row, lay, row[T0:T0 + N_TERMS], act)
-            row[lay[L_REWARD]] = r
-            _finish(row, lay, dt, st)
-            raw = row[R0:R0 + no]
-            _observe_pod(y, sig, p, vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
-            _emit(row, lay, raw, task[T_NOISY] != 0.0, dt, task[T_VEL_DECAY])
-
-    def quarter_task_step(fb, lay, grids, dt, nsub):
-        """As pod_task_step for quarter suspensions; column ``a`` = position [m], ``b`` = speed [m/s]."""
-        S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
-        ns, ng, no = lay[L_NSTATE], lay[L_NSIG], lay[L_NOBS]
-        for b in rng_(fb.shape[0]):
-            row = fb[b]
-            act, p, feats, task = _blocks(row, lay)
-            if not _finite_row(act):
-                row[lay[L_STATUS]] = -1.0
-                continue
-            y = row[S0:S0 + ns]
-            sig = row[G0:G0 + ng]
-            speed = row[lay[L_B]]
-            row[lay[L_A]] = _quarter_advance(y, row[lay[L_A]], speed, act[0], act[1], p, grids[b], row[lay[L_X0]],
-                                             row[lay[L_DX]], feats, dt, nsub, sig)
-            if not _finite_row(y):
-                _non_finite(row, lay, task, T0)
-                _finish(row, lay, dt, 3.0)
-                continue
-            r, st = _reward_and_status(sig, p, task, 1, row, lay, row[T0:T0 + N_TERMS], act)
-            row[lay[L_REWARD]] = r
-            _finish(row, lay, dt, st)
-            raw = row[R0:R0 + no]
-            _observe_quarter(y, sig, p, speed, task[T_STATE_OBS] != 0.0, raw)
-            _emit(row, lay, raw, task[T_NOISY] != 0.0, dt, task[T_VEL_DECAY])
-
-    return pod_task_step, quarter_task_step
+@numba.njit(cache=True, inline="always")
+def _pod_row(row, lay, grid, dt, nsub):
+    """Physics + reward + termination + observation of one pod (its row); column ``a`` = V_ref, ``b`` = dV_ref/dt."""
+    act, p, feats, task = _blocks(row, lay)
+    if not _finite_row(act):
+        row[lay[L_STATUS]] = -1.0
+        return
+    S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
+    y = row[S0:S0 + lay[L_NSTATE]]
+    sig = row[G0:G0 + lay[L_NSIG]]
+    vref = row[lay[L_A]]
+    dvref = row[lay[L_B]]
+    _pod_advance(y, vref, dvref, act, p, grid, row[lay[L_X0]], row[lay[L_DX]], feats, dt, nsub, sig)
+    if not _finite_row(y):
+        _non_finite(row, lay, task, T0)
+        _finish(row, lay, dt, 3.0)
+        return
+    r, st = _reward_and_status(sig, p, task, 2, row, lay, row[T0:T0 + N_TERMS], act)
+    row[lay[L_REWARD]] = r
+    _finish(row, lay, dt, st)
+    no = lay[L_NOBS]
+    raw = row[R0:R0 + no]
+    _observe_pod(y, sig, p, vref + dt * dvref, task[T_STATE_OBS] != 0.0, raw)
+    _emit(row, lay, raw, task[T_NOISY] != 0.0, dt, task[T_VEL_DECAY])
 
 
-_p, _q = _make_task_steps(False)
-pod_task_step_serial = numba.njit(cache=True)(_p)
-quarter_task_step_serial = numba.njit(cache=True)(_q)
-_p, _q = _make_task_steps(True)
-pod_task_step_parallel = numba.njit(cache=True, parallel=True)(_p)
-quarter_task_step_parallel = numba.njit(cache=True, parallel=True)(_q)
+@numba.njit(cache=True, inline="always")
+def _quarter_row(row, lay, grid, dt, nsub):
+    """As :func:`_pod_row` for a quarter suspension; column ``a`` = position [m], ``b`` = speed [m/s]."""
+    act, p, feats, task = _blocks(row, lay)
+    if not _finite_row(act):
+        row[lay[L_STATUS]] = -1.0
+        return
+    S0, G0, R0, T0 = lay[L_STATE], lay[L_SIG], lay[L_RAW], lay[L_TERMS]
+    y = row[S0:S0 + lay[L_NSTATE]]
+    sig = row[G0:G0 + lay[L_NSIG]]
+    speed = row[lay[L_B]]
+    row[lay[L_A]] = _quarter_advance(y, row[lay[L_A]], speed, act[0], act[1], p, grid, row[lay[L_X0]],
+                                     row[lay[L_DX]], feats, dt, nsub, sig)
+    if not _finite_row(y):
+        _non_finite(row, lay, task, T0)
+        _finish(row, lay, dt, 3.0)
+        return
+    r, st = _reward_and_status(sig, p, task, 1, row, lay, row[T0:T0 + N_TERMS], act)
+    row[lay[L_REWARD]] = r
+    _finish(row, lay, dt, st)
+    no = lay[L_NOBS]
+    raw = row[R0:R0 + no]
+    _observe_quarter(y, sig, p, speed, task[T_STATE_OBS] != 0.0, raw)
+    _emit(row, lay, raw, task[T_NOISY] != 0.0, dt, task[T_VEL_DECAY])
 
 
 #: rows of the vector envs' per-step output block (see gather_outputs), before the gathered signals
 (O_REWARD, O_TERMS, O_COST, O_TIME) = (0, 1, 1 + N_TERMS, 2 + N_TERMS)
 N_OUT_FIXED = 3 + N_TERMS
+
+
+@numba.njit(cache=True, inline="always")
+def _gather_row(row, lay, sig_cols, max_steps, b, out, obs32, terminated, truncated):
+    """Pod ``b``'s outputs (see :func:`gather_outputs`) from its row into the output arrays; True if its action
+    was invalid (status −1)."""
+    out[b, O_REWARD] = row[lay[L_REWARD]]
+    t0 = lay[L_TERMS]
+    for j in range(N_TERMS):
+        out[b, O_TERMS + j] = row[t0 + j]
+    out[b, O_COST] = row[lay[L_COST]]
+    out[b, O_TIME] = row[lay[L_TIME]]
+    g0 = lay[L_SIG]
+    for j in range(sig_cols.shape[0]):
+        out[b, N_OUT_FIXED + j] = row[g0 + sig_cols[j]]
+    o0 = lay[L_OBS]
+    for j in range(lay[L_NOBS]):
+        obs32[b, j] = row[o0 + j]
+    st = row[lay[L_STATUS]]
+    term = st > 0.0
+    terminated[b] = term
+    truncated[b] = (row[lay[L_ELAPSED]] >= max_steps) and not term
+    return st < 0.0
+
+
+def _make_task_steps(parallel):
+    rng_ = numba.prange if parallel else range
+
+    def pod_task_step(fb, lay, grids, dt, nsub):
+        """Physics + reward + termination + observation for B pods (:func:`_pod_row` on each row)."""
+        for b in rng_(fb.shape[0]):
+            _pod_row(fb[b], lay, grids[b], dt, nsub)
+
+    def quarter_task_step(fb, lay, grids, dt, nsub):
+        """As pod_task_step for quarter suspensions (:func:`_quarter_row`)."""
+        for b in rng_(fb.shape[0]):
+            _quarter_row(fb[b], lay, grids[b], dt, nsub)
+
+    # The vector envs' step: the task step and gather_outputs in one pass, each pod's outputs written while its
+    # row is in the cache. Two passes cost 35-80 µs more per 1024-pod step (one thread, side by side: the
+    # gather's own 26 µs, and the task step's rows evicted from L2 by it), 4-8 % of the step.
+    def pod_task_step_out(fb, lay, grids, dt, nsub, sig_cols, max_steps, out, obs32, terminated, truncated):
+        """:func:`pod_task_step`, then each pod's outputs as :func:`gather_outputs` writes them."""
+        for b in rng_(fb.shape[0]):
+            row = fb[b]
+            _pod_row(row, lay, grids[b], dt, nsub)
+            _gather_row(row, lay, sig_cols, max_steps, b, out, obs32, terminated, truncated)
+
+    def quarter_task_step_out(fb, lay, grids, dt, nsub, sig_cols, max_steps, out, obs32, terminated, truncated):
+        """:func:`quarter_task_step`, then each pod's outputs as :func:`gather_outputs` writes them."""
+        for b in rng_(fb.shape[0]):
+            row = fb[b]
+            _quarter_row(row, lay, grids[b], dt, nsub)
+            _gather_row(row, lay, sig_cols, max_steps, b, out, obs32, terminated, truncated)
+
+    return pod_task_step, quarter_task_step, pod_task_step_out, quarter_task_step_out
+
+
+_p, _q, _po, _qo = _make_task_steps(False)
+pod_task_step_serial = numba.njit(cache=True)(_p)
+quarter_task_step_serial = numba.njit(cache=True)(_q)
+pod_task_step_out_serial = numba.njit(cache=True)(_po)
+quarter_task_step_out_serial = numba.njit(cache=True)(_qo)
+_p, _q, _po, _qo = _make_task_steps(True)
+pod_task_step_parallel = numba.njit(cache=True, parallel=True)(_p)
+quarter_task_step_parallel = numba.njit(cache=True, parallel=True)(_q)
+pod_task_step_out_parallel = numba.njit(cache=True, parallel=True)(_po)
+quarter_task_step_out_parallel = numba.njit(cache=True, parallel=True)(_qo)
 
 
 @numba.njit(cache=True)
@@ -491,29 +553,10 @@ def gather_outputs(fb, lay, sig_cols, max_steps, idx, out, obs32, terminated, tr
     fast under every threading layer: in parallel it saved ~8 µs under OpenMP, but under
     numba's workqueue layer its launch alone costs ~140 µs.
     """
-    no = lay[L_NOBS]
-    r0, t0, tm, st0, el, g0, o0 = lay[L_REWARD], lay[L_TERMS], lay[L_TIME], lay[L_STATUS], lay[L_ELAPSED], \
-        lay[L_SIG], lay[L_OBS]
-    c0 = lay[L_COST]
-    ns = sig_cols.shape[0]
     bad = 0
     for k in range(idx.shape[0]):
         b = idx[k]
-        row = fb[b]
-        out[b, O_REWARD] = row[r0]
-        for j in range(N_TERMS):
-            out[b, O_TERMS + j] = row[t0 + j]
-        out[b, O_COST] = row[c0]
-        out[b, O_TIME] = row[tm]
-        for j in range(ns):
-            out[b, N_OUT_FIXED + j] = row[g0 + sig_cols[j]]
-        for j in range(no):
-            obs32[b, j] = row[o0 + j]
-        st = row[st0]
-        term = st > 0.0
-        terminated[b] = term
-        truncated[b] = (row[el] >= max_steps) and not term
-        if st < 0.0:
+        if _gather_row(fb[b], lay, sig_cols, max_steps, b, out, obs32, terminated, truncated):
             bad += 1
     return bad
 

@@ -64,6 +64,33 @@ def test_picks_the_faster_mode_and_follows_the_load(clock):
     assert k.current == "parallel"
 
 
+def test_a_bimodal_parallel_mode_under_load_stays_serial(clock):
+    """Under load the parallel step is fast (0.6) or stalls for a time slice (8), in short runs (as traced on
+    the 2-core machine beside two CPU-bound processes); serial costs 1. A probe with a stall loses, and a
+    switch on a lucky all-fast probe that is undone within the interval doubles the interval: the auto mode
+    costs at most a few percent more than serial alone."""
+    rng = np.random.default_rng(0)
+    pattern = iter(np.repeat(rng.random(40_000) < 0.45, rng.integers(1, 6, 40_000)))  # fast runs of 1-5 calls
+    calls = []
+
+    def par():
+        clock.t += 0.6 if next(pattern) else 8.0
+        calls.append("parallel")
+
+    def ser():
+        clock.t += 1.0
+        calls.append("serial")
+
+    k = AdaptiveKernel(par, ser)
+    t0 = clock.t
+    n = 20_000
+    for _ in range(n):
+        k()
+    assert (clock.t - t0) / n < 1.10, (clock.t - t0) / n  # serial alone: 1.0; always parallel: ~4.6
+    assert calls[-10_000:].count("parallel") < 60
+    assert k.current == "serial"
+
+
 def test_fixed_modes_never_switch(clock):
     cost = {"parallel": 5.0, "serial": 1.0}
     par, ser, calls = _kernels(clock, cost)
@@ -99,7 +126,7 @@ def test_every_mode_gives_the_same_trajectories(monkeypatch, env_id):
         for _ in range(120):
             obs, r, te, tr, info = v.step(rng.uniform(-1, 1, v.action_space.shape).astype(np.float32))
             rows += [obs, r[:, None], info["body_acc_m_s2"]]
-        kernel = v.unwrapped.core._step_fn
+        kernel = v.unwrapped.core._step_out_fn
         assert kernel.mode == mode
         if mode == "auto":
             assert sum(kernel.calls.values()) == 120

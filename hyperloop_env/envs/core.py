@@ -251,12 +251,18 @@ class SuspensionCore:
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         if n_corners == 2:
             pair = (tasks.pod_task_step_parallel, tasks.pod_task_step_serial)
+            pair_out = (tasks.pod_task_step_out_parallel, tasks.pod_task_step_out_serial)
         else:
             pair = (tasks.quarter_task_step_parallel, tasks.quarter_task_step_serial)
+            pair_out = (tasks.quarter_task_step_out_parallel, tasks.quarter_task_step_out_serial)
         self._step_one = pair[1]  # one pod (resets): no thread launch
+        self._step_out_one = pair_out[1]
         # parallel=True (the vector env): serial or parallel chosen by measured step time, so a
         # busy machine does not stall the OpenMP threads (see hyperloop_env._adaptive)
         self._step_fn = AdaptiveKernel(pair[0], one_thread(pair[0]), mode=default_mode()) if parallel else pair[1]
+        # the vector env's step: the task step with its outputs gathered in the same pass (advance_gather)
+        self._step_out_fn = AdaptiveKernel(pair_out[0], one_thread(pair_out[0]), mode=default_mode()) if parallel \
+            else pair_out[1]
         self._bind_views()
 
     def _bind_views(self):
@@ -453,6 +459,13 @@ class SuspensionCore:
         Serial in a process forked after GNU OpenMP started (see ``physics.PARALLEL_OK``).
         """
         (self._step_fn if ph.PARALLEL_OK else self._step_one)(*self._args)
+
+    def advance_gather(self, sig_cols: np.ndarray, max_steps: int, out: np.ndarray, obs32: np.ndarray,
+                       terminated: np.ndarray, truncated: np.ndarray) -> None:
+        """:meth:`advance`, with every pod's outputs written as :func:`tasks.gather_outputs` writes them, in
+        the same pass (the vector env's step; the preview is not filled)."""
+        fn = self._step_out_fn if ph.PARALLEL_OK else self._step_out_one
+        fn(*self._args, sig_cols, max_steps, out, obs32, terminated, truncated)
 
     def fill_preview(self, obs32: np.ndarray, idx: np.ndarray | None = None) -> None:
         """Write the guideway preview of pods ``idx`` (default all) into ``obs32[:, n_obs:]``."""

@@ -37,6 +37,22 @@ from .pod import _GATHER, _INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv
 VECTOR_ARGS = ("num_envs", "max_episode_steps", "autoreset_mode", "parallel")
 
 
+def _fresh_outputs(core: SuspensionCore):
+    """Fresh (out, obs, terminated, truncated) arrays for one step of all pods (see :func:`_gather`)."""
+    B = core.batch
+    return (np.empty((B, tasks.N_OUT_FIXED + _GATHER[core.n_corners].size)),
+            np.empty((B, core.n_obs_env), np.float32), np.empty(B, dtype=bool), np.empty(B, dtype=bool))
+
+
+def _advance_gather(core: SuspensionCore, max_steps: int):
+    """One control step of all pods and its outputs as fresh arrays, in one compiled pass (see :func:`_gather`)."""
+    into = _fresh_outputs(core)
+    core.advance_gather(_GATHER[core.n_corners], max_steps, *into)
+    core.update_speed_reference()
+    core.fill_preview(into[1])
+    return into
+
+
 def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
     """The step's outputs of the pods ``idx`` (default all) as fresh arrays: (out, obs, terminated, truncated).
 
@@ -44,10 +60,8 @@ def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
     in the order of ``pod._GATHER``), ``obs`` float32 (B, n_obs). With ``into=(out, obs,
     terminated, truncated)`` the pods ``idx`` are written into those arrays.
     """
-    B = core.batch
     if into is None:
-        into = (np.empty((B, tasks.N_OUT_FIXED + _GATHER[core.n_corners].size)),
-                np.empty((B, core.n_obs_env), np.float32), np.empty(B, dtype=bool), np.empty(B, dtype=bool))
+        into = _fresh_outputs(core)
     idx = core._arange if idx is None else idx
     tasks.gather_outputs(core.fb, core.layout, _GATHER[core.n_corners], max_steps, idx, *into)
     core.fill_preview(into[1], idx)
@@ -151,9 +165,7 @@ class _SuspensionVectorEnv(VectorEnv):
         resetting = self._autoreset if next_step and self._autoreset.any() else None
         if resetting is not None:
             core.actions[resetting] = np.nan  # the kernel leaves these pods alone
-        core.advance()
-        core.update_speed_reference()
-        out, obs, terminated, truncated = _gather(core, self.max_episode_steps)
+        out, obs, terminated, truncated = _advance_gather(core, self.max_episode_steps)
         rewards = out[:, tasks.O_REWARD].copy()  # a contiguous array of its own
         if next_step:
             if resetting is not None:
