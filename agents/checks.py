@@ -243,6 +243,7 @@ CHECKS = {
     "residual_base": _residual_base_check,
     "residual_scale": _float_check(0.0),
     "residual_penalty": _float_check(0.0),
+    "residual_observe_base": _bool_check,
     "env_kwargs": _env_kwargs_check,
     "conditions": _conditions_check,
     "benchmark_suite": _optional(_suite_check),

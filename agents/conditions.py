@@ -63,7 +63,8 @@ class _Group:
             from .residual import VecResidualWrapper
 
             base, scale, *rest = residual
-            self.venv = VecResidualWrapper(self.venv, base=base, scale=scale, penalty=rest[0] if rest else 0.0)
+            self.venv = VecResidualWrapper(self.venv, base=base, scale=scale, penalty=rest[0] if rest else 0.0,
+                                           observe_base=bool(rest[1]) if len(rest) > 1 else False)
         self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
 
 
@@ -81,7 +82,7 @@ class ConditionMixVecEnv(VecEnv):
     seed
         Seeds the condition draws and the episodes' seeds (all below :data:`TRAINING_SEED_LIMIT`).
     residual
-        ``(base controller name, scale[, penalty])`` to train a residual on that base, or None.
+        ``(base controller name, scale[, penalty[, observe_base]])`` to train a residual on that base, or None.
     weights
         Probabilities of the conditions (default: uniform).
     """

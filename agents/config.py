@@ -73,6 +73,7 @@ TRAINING_KEYS: dict[str, Any] = {
     "residual_base": "lead_pd",  # the residual's base controller (baselines.make_controller name)
     "residual_scale": 0.5,  # env action = clip(base + scale * agent, -1, 1)
     "residual_penalty": 0.0,  # training reward - penalty * mean(agent action²) (agents.residual)
+    "residual_observe_base": False,  # the agent also observes the base's action (agents.residual)
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
     "conditions": None,

@@ -355,11 +355,15 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
     probe = gym.make(env_id, **kw)
     try:
         n_obs = int(probe.observation_space.shape[0])
+        # a residual with residual_observe_base also sees the base's action after the env's observation
+        observe_base = bool(hp.get("residual") and hp.get("residual_observe_base"))
+        n_base = int(np.prod(probe.action_space.shape)) if observe_base else 0
         model_obs = int(model.observation_space.shape[0])
-        frame_stack = int(hp.get("frame_stack") or 0) or max(model_obs // n_obs, 1)
-        if model_obs != n_obs * frame_stack:
+        frame_stack = int(hp.get("frame_stack") or 0) or max(model_obs // (n_obs + n_base), 1)
+        if model_obs != (n_obs + n_base) * frame_stack:
+            seen = f"{n_obs} + the base's {n_base} actions" if n_base else f"{n_obs}"
             raise ValueError(f"{p}: the model takes observations of size {model_obs}, but {env_id} "
-                             f"(observe={observe!r}) gives {n_obs} (x frame_stack {frame_stack})")
+                             f"(observe={observe!r}) gives {seen} (x frame_stack {frame_stack})")
         if normalizer is not None and normalizer.mean.shape != (model_obs,):
             raise ValueError(f"{files['vecnormalize']}: statistics of size {normalizer.mean.shape}, the model "
                              f"takes {model_obs}")
@@ -370,7 +374,7 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
             from .residual import ResidualPolicy, make_base_controller
 
             base = make_base_controller(hp.get("residual_base", "lead_pd"), probe)
-            policy = ResidualPolicy(policy, base, hp.get("residual_scale", 0.5))
+            policy = ResidualPolicy(policy, base, hp.get("residual_scale", 0.5), observe_base=observe_base)
     finally:
         probe.close()
     dist.warn_if_out_of_distribution(policy, env_id, train_kwargs if env_kwargs is None else env_kwargs,

@@ -9,6 +9,12 @@ The base controller runs on the same (raw) observation the env returns and is
 reset with the episode, so with ``scale = 0`` the residual env is exactly the base
 controller's closed loop, and an untrained agent (a ≈ 0) starts from it.
 
+With ``observe_base=True`` the agent also observes the base's action (appended to
+the observation, as in Silver et al. 2018, *Residual policy learning*): the base's
+command is a filtered function of the whole observation history (LQG's Kalman
+estimate times its gain), which a memoryless network cannot form from one noisy
+reading.
+
 * :class:`ResidualWrapper`: a Gymnasium wrapper of one env (training through
   ``DummyVecEnv``).
 * :class:`VecResidualWrapper`: the same for an SB3 ``VecEnv`` (the native batched
@@ -60,6 +66,22 @@ def _combine(base_action, residual_action, scale: float) -> np.ndarray:
     return np.clip(u + scale * a, -1.0, 1.0).astype(np.float32)
 
 
+def _with_base(obs, base_action):
+    """The agent's observation with ``observe_base``: the env's observation, then the base's action."""
+    obs = np.asarray(obs)
+    b = np.asarray(base_action, dtype=obs.dtype if obs.dtype.kind == "f" else np.float32)
+    return np.concatenate([obs, b.reshape(obs.shape[:-1] + (-1,))], axis=-1)
+
+
+def _base_space(space, n_act: int):
+    """``space`` (a 1-D Box) widened by ``n_act`` entries in [-1, 1] (the base's action)."""
+    if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+        raise ValueError(f"observe_base needs a 1-D Box observation space, got {space!r}")
+    low = np.concatenate([space.low, -np.ones(n_act, dtype=space.dtype)])
+    high = np.concatenate([space.high, np.ones(n_act, dtype=space.dtype)])
+    return gym.spaces.Box(low, high, dtype=space.dtype)
+
+
 def _reset_controller(ctrl):
     reset = getattr(ctrl, "reset", None)
     if callable(reset):
@@ -82,37 +104,46 @@ class ResidualWrapper(gym.Wrapper):
         Reward charged per step for the residual, ``penalty * mean(a²)`` over the action's
         channels (>= 0; default 0): the agent leaves the base controller only where that pays,
         rather than passing its sensor noise on to the actuators.
+    observe_base : bool
+        Append the base's action (for the observation it is given) to the agent's
+        observation. Default False.
 
-    The action and observation spaces are the env's. ``info`` gains
-    ``"base_action"`` and ``"env_action"`` (what the env was given).
+    The action space is the env's, the observation space too (widened by the action's
+    size with ``observe_base``). ``info`` gains ``"base_action"`` and ``"env_action"``
+    (what the env was given).
     """
 
-    def __init__(self, env: gym.Env, base="lead_pd", scale: float = 0.5, penalty: float = 0.0):
+    def __init__(self, env: gym.Env, base="lead_pd", scale: float = 0.5, penalty: float = 0.0,
+                 observe_base: bool = False):
         super().__init__(env)
         self.scale = _check_scale(scale)
         self.penalty = _check_scale(penalty)
+        self.observe_base = bool(observe_base)
         self.base = make_base_controller(base, env)
-        self._obs = None
-        self._start = True
+        if self.observe_base:
+            self.observation_space = _base_space(env.observation_space, int(np.prod(env.action_space.shape)))
+        self._base_action = None
+
+    def _observe(self, obs, start: bool):
+        # the base acts on each observation once, when it arrives (its filter advances one step per call)
+        self._base_action, _ = self.base.predict(obs, episode_start=start, deterministic=True)
+        return _with_base(obs, self._base_action) if self.observe_base else obs
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         _reset_controller(self.base)
-        self._obs, self._start = obs, True
-        return obs, info
+        return self._observe(obs, True), info
 
     def step(self, action):
-        if self._obs is None:
+        if self._base_action is None:
             raise RuntimeError("call reset() before step()")
-        base_action, _ = self.base.predict(self._obs, episode_start=self._start, deterministic=True)
-        self._start = False
+        base_action = self._base_action
         env_action = _combine(base_action, action, self.scale)
         obs, reward, terminated, truncated, info = self.env.step(env_action)
         if self.penalty:
             reward = float(reward) - self.penalty * float(np.mean(np.square(np.clip(action, -1.0, 1.0))))
-        self._obs = obs
         info = dict(info, base_action=np.asarray(base_action, dtype=np.float32), env_action=env_action)
-        return obs, reward, terminated, truncated, info
+        return self._observe(obs, False), reward, terminated, truncated, info
 
 
 class VecResidualWrapper(VecEnvWrapper):
@@ -122,28 +153,32 @@ class VecResidualWrapper(VecEnvWrapper):
     takes a batch ``(n_envs, n_obs)`` with per-env ``episode_start``.
     """
 
-    def __init__(self, venv, base="lead_pd", scale: float = 0.5, penalty: float = 0.0):
-        super().__init__(venv)
+    def __init__(self, venv, base="lead_pd", scale: float = 0.5, penalty: float = 0.0, observe_base: bool = False):
+        self.observe_base = bool(observe_base)
+        obs_space = _base_space(venv.observation_space, int(np.prod(venv.action_space.shape))) if self.observe_base \
+            else None
+        super().__init__(venv, observation_space=obs_space)
         self.scale = _check_scale(scale)
         self.penalty = _check_scale(penalty)
         self._residual = None
         self.base = make_base_controller(base, venv)
-        self._obs = None
-        self._starts = np.ones(self.num_envs, dtype=bool)
+        self._base_actions = None
+
+    def _observe(self, obs, starts):
+        # the base acts on each observation once, when it arrives (see ResidualWrapper._observe)
+        self._base_actions, _ = self.base.predict(obs, episode_start=starts, deterministic=True)
+        return _with_base(obs, self._base_actions) if self.observe_base else obs
 
     def reset(self):
         obs = self.venv.reset()
         _reset_controller(self.base)
-        self._obs = obs
-        self._starts = np.ones(self.num_envs, dtype=bool)
-        return obs
+        return self._observe(obs, np.ones(self.num_envs, dtype=bool))
 
     def step_async(self, actions):
-        if self._obs is None:
+        if self._base_actions is None:
             raise RuntimeError("call reset() before step()")
-        base_actions, _ = self.base.predict(self._obs, episode_start=self._starts, deterministic=True)
         self._residual = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-        self.venv.step_async(_combine(base_actions, actions, self.scale))
+        self.venv.step_async(_combine(self._base_actions, actions, self.scale))
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -151,9 +186,14 @@ class VecResidualWrapper(VecEnvWrapper):
             # the residual's own cost: it moves off the base controller only where that pays
             rewards = rewards - np.float32(self.penalty) * np.mean(np.square(self._residual), axis=-1).astype(
                 np.float32)
-        self._obs = obs
-        self._starts = np.asarray(dones, dtype=bool).copy()  # SB3 VecEnvs return the reset obs of finished envs
-        return obs, rewards, dones, infos
+        if self.observe_base:
+            # the final observation of an episode (for PPO's bootstrap at a time limit) gets the base's action of
+            # the step before: the base is not run on it, since its filter must start the next episode instead
+            for i, info in enumerate(infos):
+                if info.get("terminal_observation") is not None:
+                    info["terminal_observation"] = _with_base(info["terminal_observation"], self._base_actions[i])
+        # SB3 VecEnvs return the reset obs of finished envs: the base starts their new episode on it
+        return self._observe(obs, np.asarray(dones, dtype=bool).copy()), rewards, dones, infos
 
 
 class ResidualPolicy:
@@ -170,12 +210,15 @@ class ResidualPolicy:
         the same observations in single or batched form).
     scale : float
         The training scale.
+    observe_base : bool
+        The model was trained with ``observe_base`` (it takes the observation followed by
+        the base's action).
 
     ``predict`` accepts one observation ``(n_obs,)`` or a batch ``(N, n_obs)`` and
     returns float32 actions of the same leading shape and the model's state.
     """
 
-    def __init__(self, model, base_controller, scale: float = 0.5):
+    def __init__(self, model, base_controller, scale: float = 0.5, observe_base: bool = False):
         if not callable(getattr(model, "predict", None)):
             raise ValueError(f"model must have predict(), got {model!r}")
         if not callable(getattr(base_controller, "predict", None)):
@@ -183,6 +226,7 @@ class ResidualPolicy:
         self.model = model
         self.base = base_controller
         self.scale = _check_scale(scale)
+        self.observe_base = bool(observe_base)
         observe = getattr(model, "observe", None) or getattr(base_controller, "observe", None)
         if observe is not None:
             self.observe = observe  # the evaluator builds its env in this observation mode
@@ -193,7 +237,8 @@ class ResidualPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         base_action, _ = self.base.predict(observation, episode_start=episode_start, deterministic=True)
-        residual, state = self.model.predict(observation, state=state, episode_start=episode_start,
+        seen = _with_base(observation, base_action) if self.observe_base else observation
+        residual, state = self.model.predict(seen, state=state, episode_start=episode_start,
                                              deterministic=deterministic)
         return _combine(base_action, residual, self.scale), state
 
@@ -217,4 +262,5 @@ class ResidualPolicy:
         return list(check(env_id, env_kwargs)) if callable(check) else []
 
     def __repr__(self) -> str:
-        return f"ResidualPolicy(model={self.model!r}, base={self.base!r}, scale={self.scale})"
+        extra = ", observe_base=True" if self.observe_base else ""
+        return f"ResidualPolicy(model={self.model!r}, base={self.base!r}, scale={self.scale}{extra})"

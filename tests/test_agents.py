@@ -194,6 +194,72 @@ def test_residual_policy_combines_base_and_model():
     np.testing.assert_allclose(a, -0.2, atol=1e-6)
 
 
+class _LinearModel:
+    """A stand-in residual model: a fixed linear map of the observation it is given (records them)."""
+
+    def __init__(self, n_in, seed=0):
+        self.W = np.random.default_rng(seed).normal(size=(n_in, 4)) * 1e-3
+        self.seen = []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(obs, dtype=np.float64)
+        self.seen.append(obs.copy())
+        return np.tanh(obs @ self.W).astype(np.float32), state
+
+
+def test_observe_base_appends_the_base_action_of_that_observation():
+    """With observe_base the agent sees [obs, base action for obs]; the base advances once per observation,
+    and the policy form replays the wrapper's closed loop exactly (single env and native vector env)."""
+    baselines = pytest.importorskip("baselines")
+    from hyperloop_env.envs.sb3 import make_sb3_vec_env
+
+    env = ResidualWrapper(gym.make(POD, **SHORT), base="lqg", scale=0.3, observe_base=True)
+    n_obs = gym.make(POD).observation_space.shape[0]
+    assert env.observation_space.shape == (n_obs + 4,)
+    model = _LinearModel(n_obs + 4)
+    obs, _ = env.reset(seed=4)
+    ref_env = gym.make(POD, **SHORT)
+    ref_obs, _ = ref_env.reset(seed=4)
+    from agents.residual import make_base_controller
+
+    ref_pol = ResidualPolicy(_LinearModel(n_obs + 4), make_base_controller("lqg", ref_env), scale=0.3,
+                             observe_base=True)  # the wrapper's base: the registered (tuned) lqg
+    starts = True
+    for _ in range(60):
+        assert np.all(np.abs(obs[n_obs:]) <= 1.0)
+        np.testing.assert_array_equal(obs[:n_obs], ref_obs)
+        a, _ = model.predict(obs)
+        b, _ = ref_pol.predict(ref_obs, episode_start=starts)
+        starts = False
+        obs, _, _, _, info = env.step(a)
+        np.testing.assert_allclose(obs[n_obs:], env._base_action, atol=1e-7)  # the base's action for this obs
+        ref_obs, *_ = ref_env.step(b)
+        np.testing.assert_allclose(info["env_action"], b, atol=1e-6)
+    np.testing.assert_array_equal(np.array(model.seen), np.array(ref_pol.model.seen))
+
+    venv = VecResidualWrapper(make_sb3_vec_env(POD, n_envs=3, seed=5, **SHORT), base="lead_pd", scale=0.2,
+                              observe_base=True)
+    ref = make_sb3_vec_env(POD, n_envs=3, seed=5, **SHORT)
+    ctrl = baselines.make_controller("lead_pd", ref)
+    assert venv.observation_space.shape == (n_obs + 4,)
+    obs, ref_obs = venv.reset(), ref.reset()
+    starts = np.ones(3, dtype=bool)
+    ended = 0
+    for _ in range(150):  # past the end of the 100-step episodes (autoreset)
+        a, _ = ctrl.predict(ref_obs, episode_start=starts)
+        np.testing.assert_array_equal(obs[:, :n_obs], ref_obs)
+        np.testing.assert_allclose(obs[:, n_obs:], a, atol=1e-7)
+        obs, _, dones, infos = venv.step(np.zeros((3, 4), dtype=np.float32))
+        ref_obs, _, ref_dones, ref_infos = ref.step(a)
+        starts = ref_dones
+        np.testing.assert_array_equal(dones, ref_dones)
+        for i in np.flatnonzero(dones):  # the final observation, widened too (with the base's last action)
+            np.testing.assert_array_equal(infos[i]["terminal_observation"][:n_obs], ref_infos[i]["terminal_observation"])
+            np.testing.assert_allclose(infos[i]["terminal_observation"][n_obs:], a[i], atol=1e-7)
+            ended += 1
+    assert ended == 3
+
+
 # --------------------------------------------------------------------------- trained-policy wrapper
 
 

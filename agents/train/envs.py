@@ -122,8 +122,8 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
         group = min(int(hp.get("condition_group_size") or 8), n_envs)
         if n_envs % group:
             raise CLIError(f"n_envs ({n_envs}) must be a multiple of condition_group_size ({group})")
-        residual = (hp["residual_base"], hp["residual_scale"], hp.get("residual_penalty", 0.0)) if hp["residual"] \
-            else None
+        residual = (hp["residual_base"], hp["residual_scale"], hp.get("residual_penalty", 0.0),
+                    hp.get("residual_observe_base", False)) if hp["residual"] else None
         try:
             venv = ConditionMixVecEnv(env_id, env_kwargs, hp["conditions"], n_envs=n_envs, group_size=group,
                                       seed=seed, residual=residual)
@@ -136,13 +136,15 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
         venv = make_sb3_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs)
         if hp["residual"]:
             venv = VecResidualWrapper(venv, base=hp["residual_base"], scale=hp["residual_scale"],
-                                      penalty=hp.get("residual_penalty", 0.0))
+                                      penalty=hp.get("residual_penalty", 0.0),
+                                      observe_base=hp.get("residual_observe_base", False))
         venv = VecMonitor(venv)
     else:
         wrapper, wrapper_kwargs = None, None
         if hp["residual"]:
             wrapper, wrapper_kwargs = ResidualWrapper, {"base": hp["residual_base"], "scale": hp["residual_scale"],
-                                                        "penalty": hp.get("residual_penalty", 0.0)}
+                                                        "penalty": hp.get("residual_penalty", 0.0),
+                                                        "observe_base": hp.get("residual_observe_base", False)}
         venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv,
                             wrapper_class=wrapper, wrapper_kwargs=wrapper_kwargs)
     if hp["frame_stack"] > 1:

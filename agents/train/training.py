@@ -46,7 +46,8 @@ def live_policy(model, hp: dict, base_controller=None):
     policy = TrainedPolicy(model, ObsNormalizer.from_vecnormalize(model.get_vec_normalize_env()),
                            hp["frame_stack"], observe=observe, torch_threads=torch.get_num_threads())
     if hp["residual"]:
-        policy = ResidualPolicy(policy, base_controller, hp["residual_scale"])
+        policy = ResidualPolicy(policy, base_controller, hp["residual_scale"],
+                                observe_base=hp.get("residual_observe_base", False))
     return policy
 
 
