@@ -219,6 +219,39 @@ def _conditions_check(v, hp, algo):
         raise _Bad("null, 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument mappings") from None
 
 
+def _condition_weights_check(v, hp, algo):
+    """None, a list of numbers >= 0 (one per condition), or with ``conditions: 'suite:NAME'`` a mapping from the
+    suite's condition names to numbers (the unnamed ones weigh 1) -> a list in the conditions' order."""
+    if v is None:
+        return None
+    if isinstance(v, dict):
+        spec = hp.get("conditions")
+        if not (isinstance(spec, str) and spec.startswith("suite:")):
+            raise _Bad("a list of numbers >= 0, one per condition (a mapping of names needs conditions: "
+                       "'suite:NAME')")
+        from hyperloop_env.suite import load_suite
+
+        try:
+            names = [c.name for c in load_suite(spec[len("suite:"):]).conditions]
+        except ValueError:
+            raise _Bad(f"a mapping of the condition names of {spec!r} (which does not load)") from None
+        unknown = sorted(str(k) for k in v if k not in names)
+        if unknown:
+            raise _Bad(f"a mapping of condition names of {spec!r} ({', '.join(names)}) to numbers; unknown: "
+                       f"{', '.join(unknown)}")
+        v = [v.get(n, 1.0) for n in names]
+    if not isinstance(v, (list, tuple)) or not v:
+        raise _Bad("null, a list of numbers >= 0 (one per condition), or a mapping condition name -> number")
+    out = []
+    for w in v:
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
+            raise _Bad("finite numbers >= 0, one per condition")
+        out.append(float(w))
+    if not sum(out) > 0:
+        raise _Bad("numbers >= 0, not all 0")
+    return out
+
+
 def _residual_base_check(v, hp, algo):
     if not isinstance(v, str) or not v:
         raise _Bad("a controller name such as 'lead_pd'")
@@ -245,6 +278,7 @@ CHECKS = {
     "residual_penalty": _float_check(0.0),
     "residual_observe_base": _bool_check,
     "env_kwargs": _env_kwargs_check,
+    "condition_weights": _condition_weights_check,  # before conditions: a mapping reads the suite's names
     "conditions": _conditions_check,
     "benchmark_suite": _optional(_suite_check),
     "condition_group_size": _int_check(1),

@@ -78,6 +78,9 @@ TRAINING_KEYS: dict[str, Any] = {
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
     "conditions": None,
     "condition_group_size": 8,  # pods per group of one condition (n_envs must be a multiple)
+    # how often each condition is drawn: null (equally), a list (one number per condition) or, with
+    # "suite:NAME", a mapping {condition name: number} (unnamed conditions weigh 1)
+    "condition_weights": None,
     "eval_freq": 10_000,  # env steps between in-training evaluations (0 = off)
     "eval_seeds": 2,  # in-training evaluation: N seeds from 1_000_000, or a list
     "eval_scenarios": ["roughness"],
@@ -283,6 +286,14 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
         _check_policy_kwargs(parse_policy_kwargs(hp.get("policy_kwargs")), algo)
     except ValueError as e:
         _fail(sources, "policy_kwargs", str(e))
+    if hp.get("condition_weights") is not None:
+        n = len(hp["conditions"]) if hp.get("conditions") else 0
+        if not n:
+            _fail(sources, "condition_weights", "condition_weights: given without conditions (they weigh the "
+                                                "conditions of a mixture)")
+        if len(hp["condition_weights"]) != n:
+            _fail(sources, "condition_weights", f"condition_weights: expected {n} numbers (one per condition), got "
+                                                f"{len(hp['condition_weights'])}")
     # combinations SB3 rejects only once training runs
     if algo == "ppo" and "n_steps" in hp and hp["n_steps"] * hp["n_envs"] < 2:
         _fail(sources, "n_steps", f"n_steps: expected n_steps * n_envs >= 2 (PPO's advantage normalisation), got "

@@ -108,3 +108,41 @@ def test_the_default_training_config_is_the_residual_on_lqg_over_the_suite():
     assert hp["n_envs"] % hp["condition_group_size"] == 0
     with pytest.raises(ValueError, match="conditions"):
         cfg.validate_hyperparams("ppo", dict(hp, conditions="standard"), {})
+
+
+def test_condition_weights_by_name_list_and_errors():
+    """condition_weights: a mapping of the suite's names (unnamed ones weigh 1) or a list; bad ones are refused
+    naming the key before any work."""
+    from agents.config import validate_hyperparams
+    from hyperloop_env.suite import load_suite
+
+    names = [c.name for c in load_suite("standard").conditions]
+    base = {"conditions": "suite:standard", "n_envs": 8, "condition_group_size": 8}
+    hp = validate_hyperparams("ppo", {**base, "condition_weights": {"roughness_x4": 3, "flat_track": 0}})
+    w = hp["condition_weights"]
+    assert len(w) == len(names) == len(hp["conditions"])
+    assert w[names.index("roughness_x4")] == 3.0 and w[names.index("flat_track")] == 0.0
+    assert w[names.index("nominal")] == 1.0
+    assert validate_hyperparams("ppo", {**base, "condition_weights": [2.0] * len(names)})["condition_weights"] \
+        == [2.0] * len(names)
+    for bad, match in (({"nominall": 2}, "unknown: nominall"), ([1.0, 2.0], f"expected {len(names)} numbers"),
+                       ([-1.0] * len(names), "finite numbers >= 0"), ("often", "a list of numbers")):
+        with pytest.raises(ValueError, match=match):
+            validate_hyperparams("ppo", {**base, "condition_weights": bad})
+    with pytest.raises(ValueError, match="without conditions"):
+        validate_hyperparams("ppo", {"condition_weights": [1.0]})
+    with pytest.raises(ValueError, match="needs conditions: 'suite:NAME'"):
+        validate_hyperparams("ppo", {"conditions": [{}, {}], "condition_weights": {"a": 1}})
+
+
+def test_condition_weights_reach_the_mixture():
+    from agents.train.envs import make_train_env
+    from agents.config import validate_hyperparams
+
+    hp = validate_hyperparams("ppo", {"conditions": [{"speed_m_s": 50.0}, {"speed_m_s": 250.0}],
+                                      "condition_weights": [0.0, 1.0], "n_envs": 2, "condition_group_size": 1,
+                                      "env_kwargs": dict(SHORT), "normalize": False})
+    venv = make_train_env("ppo", hyperloop_env.POD_ID, hp, seed=0)
+    mix = venv.venv if hasattr(venv, "venv") else venv
+    np.testing.assert_allclose(mix.weights, [0.0, 1.0])
+    venv.close()
