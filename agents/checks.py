@@ -11,6 +11,7 @@ Re-exported by :mod:`agents.config`.
 from __future__ import annotations
 
 import math
+import numbers
 
 
 class _Bad(Exception):
@@ -244,7 +245,7 @@ def _condition_weights_check(v, hp, algo):
         raise _Bad("null, a list of numbers >= 0 (one per condition), or a mapping condition name -> number")
     out = []
     for w in v:
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
+        if isinstance(w, bool) or not isinstance(w, numbers.Real) or not math.isfinite(w) or w < 0:
             raise _Bad("finite numbers >= 0, one per condition")
         out.append(float(w))
     if not sum(out) > 0:

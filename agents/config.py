@@ -286,6 +286,9 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
         _check_policy_kwargs(parse_policy_kwargs(hp.get("policy_kwargs")), algo)
     except ValueError as e:
         _fail(sources, "policy_kwargs", str(e))
+    if hp.get("residual_observe_base") and not hp.get("residual"):
+        _fail(sources, "residual_observe_base", "residual_observe_base: needs residual: true (the base whose action "
+                                                "the agent would observe)")
     if hp.get("condition_weights") is not None:
         n = len(hp["conditions"]) if hp.get("conditions") else 0
         if not n:

@@ -25,6 +25,7 @@ reading.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import gymnasium as gym
@@ -122,12 +123,22 @@ class ResidualWrapper(gym.Wrapper):
         self.base = make_base_controller(base, env)
         if self.observe_base:
             self.observation_space = _base_space(env.observation_space, int(np.prod(env.action_space.shape)))
+        self._seen = None  # the last observation and whether it started an episode
         self._base_action = None
 
     def _observe(self, obs, start: bool):
-        # the base acts on each observation once, when it arrives (its filter advances one step per call)
-        self._base_action, _ = self.base.predict(obs, episode_start=start, deterministic=True)
-        return _with_base(obs, self._base_action) if self.observe_base else obs
+        # the base acts on each observation once (its filter advances one step per call): at once when the
+        # agent sees its action, else when the agent acts on the observation (never for an episode's last one)
+        self._seen, self._base_action = (obs, start), None
+        if not self.observe_base:
+            return obs
+        return _with_base(obs, self._base_now())
+
+    def _base_now(self):
+        if self._base_action is None:
+            obs, start = self._seen
+            self._base_action, _ = self.base.predict(obs, episode_start=start, deterministic=True)
+        return self._base_action
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -135,9 +146,9 @@ class ResidualWrapper(gym.Wrapper):
         return self._observe(obs, True), info
 
     def step(self, action):
-        if self._base_action is None:
+        if self._seen is None:
             raise RuntimeError("call reset() before step()")
-        base_action = self._base_action
+        base_action = self._base_now()
         env_action = _combine(base_action, action, self.scale)
         obs, reward, terminated, truncated, info = self.env.step(env_action)
         if self.penalty:
@@ -162,12 +173,34 @@ class VecResidualWrapper(VecEnvWrapper):
         self.penalty = _check_scale(penalty)
         self._residual = None
         self.base = make_base_controller(base, venv)
+        self._seen = None
         self._base_actions = None
 
     def _observe(self, obs, starts):
-        # the base acts on each observation once, when it arrives (see ResidualWrapper._observe)
-        self._base_actions, _ = self.base.predict(obs, episode_start=starts, deterministic=True)
-        return _with_base(obs, self._base_actions) if self.observe_base else obs
+        # the base acts on each observation once (see ResidualWrapper._observe)
+        self._seen, self._base_actions = (obs, starts), None
+        if not self.observe_base:
+            return obs
+        return _with_base(obs, self._base_now())
+
+    def _base_now(self):
+        if self._base_actions is None:
+            obs, starts = self._seen
+            self._base_actions, _ = self.base.predict(obs, episode_start=starts, deterministic=True)
+        return self._base_actions
+
+    def _terminal_base_actions(self, obs, infos, done_idx):
+        """The base's actions on the final observations of the envs ``done_idx``, from a copy of it (the base itself
+        starts their next episodes); the base's actions of the step before if it cannot be copied."""
+        batch = np.array(obs, copy=True)
+        for i in done_idx:
+            batch[i] = infos[i]["terminal_observation"]
+        try:
+            probe = copy.deepcopy(self.base)
+        except Exception:  # noqa: BLE001 - a user's base that does not copy: the step-old action instead
+            return self._base_actions
+        actions, _ = probe.predict(batch, episode_start=np.zeros(self.num_envs, dtype=bool), deterministic=True)
+        return np.asarray(actions)
 
     def reset(self):
         obs = self.venv.reset()
@@ -175,10 +208,10 @@ class VecResidualWrapper(VecEnvWrapper):
         return self._observe(obs, np.ones(self.num_envs, dtype=bool))
 
     def step_async(self, actions):
-        if self._base_actions is None:
+        if self._seen is None:
             raise RuntimeError("call reset() before step()")
         self._residual = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-        self.venv.step_async(_combine(self._base_actions, actions, self.scale))
+        self.venv.step_async(_combine(self._base_now(), actions, self.scale))
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
@@ -186,12 +219,12 @@ class VecResidualWrapper(VecEnvWrapper):
             # the residual's own cost: it moves off the base controller only where that pays
             rewards = rewards - np.float32(self.penalty) * np.mean(np.square(self._residual), axis=-1).astype(
                 np.float32)
-        if self.observe_base:
-            # the final observation of an episode (for PPO's bootstrap at a time limit) gets the base's action of
-            # the step before: the base is not run on it, since its filter must start the next episode instead
-            for i, info in enumerate(infos):
-                if info.get("terminal_observation") is not None:
-                    info["terminal_observation"] = _with_base(info["terminal_observation"], self._base_actions[i])
+        done_idx = [i for i, info in enumerate(infos) if info.get("terminal_observation") is not None]
+        if self.observe_base and done_idx:
+            # the final observation of an episode (PPO's bootstrap at a time limit) with the base's action on it
+            final = self._terminal_base_actions(obs, infos, done_idx)
+            for i in done_idx:
+                infos[i]["terminal_observation"] = _with_base(infos[i]["terminal_observation"], final[i])
         # SB3 VecEnvs return the reset obs of finished envs: the base starts their new episode on it
         return self._observe(obs, np.asarray(dones, dtype=bool).copy()), rewards, dones, infos
 

@@ -15,7 +15,7 @@ No fixed setting wins both ways (``OMP_WAIT_POLICY=passive`` and the workqueue l
 lose about as much quiet as they gain busy), and the load on a shared machine comes
 and goes. So :class:`AdaptiveKernel` measures: it runs the mode that is currently
 faster, keeps a moving average of its step time, and now and then runs a few steps of
-the other mode as a probe (their median is its new figure). A probe that loses doubles
+the other mode as a probe (the slowest of them is its new figure). A probe that loses doubles
 the interval to the next one (up to ``max_interval`` steps), so on a steady machine the probes cost well under 1 %;
 a probe that wins switches modes at once, and a slowdown of the current mode (load
 arriving) shows in its average within a few steps. Written by hand because neither
@@ -73,9 +73,9 @@ class AdaptiveKernel:
         "auto" (choose by measurement), "parallel" or "serial" (always that one).
     min_interval, max_interval
         Steps between probes of the other mode: reset to ``min_interval`` when a mode that held
-        (for the interval, or :attr:`HOLD` calls) is left because its time rose (the load
-        changed), doubled after each probe that loses and when a mode entered on a probe is left
-        again sooner (the probe won by luck), at most ``max_interval``. A probe of the parallel
+        (for the interval it was entered with, or :attr:`HOLD` calls) is left because its time
+        rose (the load changed), doubled after each probe that loses and when a mode is left
+        sooner than that (entered on a lucky probe), at most ``max_interval``. A probe of the parallel
         mode on a busy machine costs ~10 serial steps each, so at 512 the probes took ~6 % of a
         loaded run; at 4096 under 1 %, while load arriving is still seen at once (the current
         mode's average) and load leaving within 4096 steps (a few seconds).
@@ -84,8 +84,8 @@ class AdaptiveKernel:
     margin
         A probe switches modes when its slowest call times ``margin`` beats the current mode's
         average; between probes, the current mode is left when its average exceeds ``margin``
-        times the other's last figure on two calls in a row (so one slow step on a noisy
-        machine does not switch).
+        times the other's last figure and two of its last :attr:`SLOW_WINDOW` calls did too
+        (so one slow step on a noisy machine does not switch, however slow).
     probe_len
         Consecutive calls of the other mode per probe; the slowest is its new figure.
 
@@ -99,6 +99,9 @@ class AdaptiveKernel:
 
     #: calls after which a mode entered on a probe counts as having held (see ``min_interval``)
     HOLD = 256
+    #: the current mode is left only with two calls slower than the threshold among its last this many
+    SLOW_WINDOW = 4
+    _SLOW_MASK = (1 << SLOW_WINDOW) - 1
 
     def __init__(self, parallel, serial, mode: str = "auto", min_interval: int = 16, max_interval: int = 4096,
                  alpha: float = 0.2, margin: float = 1.2, probe_len: int = 3):
@@ -119,7 +122,8 @@ class AdaptiveKernel:
         self.calls = {"parallel": 0, "serial": 0}
         self.switches = 0
         self._since_switch = 0  # calls of the current mode since it was entered
-        self._over = 0  # consecutive calls whose average exceeded the other mode's figure
+        self._entry_interval = self.interval  # the probe interval when it was entered
+        self._slow = 0  # the last SLOW_WINDOW calls of the current mode as bits: 1 = slower than the threshold
 
     @property
     def other(self) -> str:
@@ -149,13 +153,15 @@ class AdaptiveKernel:
             old = self.estimate[name]
             self.estimate[name] = dt if old is None else old + self.alpha * (dt - old)
             oth = self.estimate[self.other]
-            # two calls in a row over the other's figure: one slow call (a hiccup of a quiet machine) does not
-            # switch, a time slice lost to other processes (the first call ~8 ms, then the average stays high) does
-            self._over = self._over + 1 if oth is not None and self.estimate[name] > self.margin * oth else 0
-            if self._over >= 2:  # load arrived: the other looks faster
-                # a mode that held a while saw the machine change: probe it again soon. One left after a few
-                # calls was entered on a lucky probe: probe it less often
-                held = self._since_switch >= min(self.interval, self.HOLD)
+            limit = None if oth is None else self.margin * oth
+            self._slow = ((self._slow << 1) | int(limit is not None and dt > limit)) & self._SLOW_MASK
+            # leave on the average, but only with two slow calls among the last SLOW_WINDOW: one slow call (a
+            # hiccup of a quiet machine) lifts the average but does not switch; time slices lost to other
+            # processes (~8 ms stalls every few calls, see the class notes) do
+            if limit is not None and self.estimate[name] > limit and bin(self._slow).count("1") >= 2:
+                # a mode that held a while saw the machine change: probe it again soon. One left sooner was
+                # entered on a lucky probe (or on a passing slowdown of the other): probe it less often
+                held = self._since_switch >= min(self._entry_interval, self.HOLD)
                 self.interval = self.min_interval if held else min(2 * self.interval, self.max_interval)
                 self._switch()
         return out
@@ -176,7 +182,8 @@ class AdaptiveKernel:
         self.current = self.other
         self.switches += 1
         self._since_switch = 0
-        self._over = 0
+        self._entry_interval = self.interval
+        self._slow = 0
         self.countdown = self.interval
 
     def stats(self) -> dict:

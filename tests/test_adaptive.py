@@ -91,6 +91,29 @@ def test_a_bimodal_parallel_mode_under_load_stays_serial(clock):
     assert k.current == "serial"
 
 
+@pytest.mark.parametrize("spike", [3.0, 5.0, 8.0, 50.0])
+def test_one_slow_call_of_a_quiet_machine_does_not_switch(clock, spike):
+    """A lone hiccup (any size) leaves the mode alone; two of them close together do switch."""
+    cost = {"parallel": 0.6, "serial": 1.0}
+    par, ser, calls = _kernels(clock, cost)
+    k = AdaptiveKernel(par, ser)
+    for _ in range(200):
+        k()
+    assert k.current == "parallel" and k.estimate["serial"] is not None
+    switches = k.switches
+    cost["parallel"] = spike
+    k()
+    cost["parallel"] = 0.6
+    for _ in range(20):
+        k()
+    assert k.switches == switches and k.current == "parallel"
+    if spike > 1.2 / 0.2:  # big enough that the average stays above the threshold for a few calls
+        cost["parallel"] = spike
+        k()
+        k()
+        assert k.current == "serial"
+
+
 def test_fixed_modes_never_switch(clock):
     cost = {"parallel": 5.0, "serial": 1.0}
     par, ser, calls = _kernels(clock, cost)

@@ -6,6 +6,7 @@ hundred steps of 0.5 s episodes); ``pytest -m "not slow"`` skips them.
 
 from __future__ import annotations
 
+import copy
 import json
 import signal
 import subprocess
@@ -207,6 +208,34 @@ class _LinearModel:
         return np.tanh(obs @ self.W).astype(np.float32), state
 
 
+def test_the_base_acts_once_per_agent_action():
+    """Without observe_base the base is called once per step, on the observation the agent acts on (never on
+    an episode's final observation); with it, once per observation the agent sees."""
+    from hyperloop_env.envs.sb3 import make_sb3_vec_env
+
+    class Counting(_ConstantController):
+        calls = 0
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            Counting.calls += 1
+            return super().predict(obs, state, episode_start, deterministic)
+
+    for observe_base, want in ((False, 150), (True, 151)):
+        Counting.calls = 0
+        venv = VecResidualWrapper(make_sb3_vec_env(POD, n_envs=2, seed=0, **SHORT), base=Counting(0.0),
+                                  observe_base=observe_base)
+        venv.reset()
+        for _ in range(150):  # one autoreset at step 100
+            venv.step(np.zeros((2, 4), dtype=np.float32))
+        assert Counting.calls == want + (1 if observe_base else 0)  # + the copy's call on the final observations
+        Counting.calls = 0
+        env = ResidualWrapper(gym.make(POD, **SHORT), base=Counting(0.0), observe_base=observe_base)
+        env.reset(seed=0)
+        for _ in range(100):
+            env.step(np.zeros(4, dtype=np.float32))
+        assert Counting.calls == (101 if observe_base else 100)
+
+
 def test_observe_base_appends_the_base_action_of_that_observation():
     """With observe_base the agent sees [obs, base action for obs]; the base advances once per observation,
     and the policy form replays the wrapper's closed loop exactly (single env and native vector env)."""
@@ -253,9 +282,14 @@ def test_observe_base_appends_the_base_action_of_that_observation():
         ref_obs, _, ref_dones, ref_infos = ref.step(a)
         starts = ref_dones
         np.testing.assert_array_equal(dones, ref_dones)
-        for i in np.flatnonzero(dones):  # the final observation, widened too (with the base's last action)
+        if dones.any():  # the final observation, widened too: with the base's action on it (from a copy of it)
+            batch = ref_obs.copy()
+            for i in np.flatnonzero(dones):
+                batch[i] = ref_infos[i]["terminal_observation"]
+            final, _ = copy.deepcopy(ctrl).predict(batch, episode_start=np.zeros(3, dtype=bool))
+        for i in np.flatnonzero(dones):
             np.testing.assert_array_equal(infos[i]["terminal_observation"][:n_obs], ref_infos[i]["terminal_observation"])
-            np.testing.assert_allclose(infos[i]["terminal_observation"][n_obs:], a[i], atol=1e-7)
+            np.testing.assert_allclose(infos[i]["terminal_observation"][n_obs:], final[i], atol=1e-7)
             ended += 1
     assert ended == 3
 

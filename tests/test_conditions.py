@@ -131,6 +131,10 @@ def test_condition_weights_by_name_list_and_errors():
             validate_hyperparams("ppo", {**base, "condition_weights": bad})
     with pytest.raises(ValueError, match="without conditions"):
         validate_hyperparams("ppo", {"condition_weights": [1.0]})
+    assert validate_hyperparams("ppo", {"conditions": [{}, {}], "condition_weights": [np.int64(1), 2.5]})[
+        "condition_weights"] == [1.0, 2.5]
+    with pytest.raises(ValueError, match="residual_observe_base: needs residual: true"):
+        validate_hyperparams("ppo", {"residual_observe_base": True})
     with pytest.raises(ValueError, match="needs conditions: 'suite:NAME'"):
         validate_hyperparams("ppo", {"conditions": [{}, {}], "condition_weights": {"a": 1}})
 
