@@ -234,8 +234,11 @@ def test_interrupted_driver_keeps_finished_runs_and_stops_its_trainers(ray_sweep
         od.stage(lambda d: shutil.copytree(ray_sweep[0] / "runs" / "sac_seed0", d / "runs" / "sac_seed0"))
     argv = _sweep_argv(tmp_path, name, "local", tiny_config)
     argv[argv.index("--timesteps") + 1] = "100000"
+    # SIGINT back to its default in the driver: a shell's background job (``cmd &``) ignores it, and a Python
+    # started ignoring SIGINT keeps ignoring it, as nohup intends; the test is what Ctrl-C does in a terminal
     proc = subprocess.Popen([sys.executable, "-m", "agents.sweep", *argv], cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     log = tmp_path / name / "logs" / "sac_seed1.log"
     deadline = time.monotonic() + 90
     try:
