@@ -11,7 +11,6 @@ Re-exported by :mod:`agents.config`.
 from __future__ import annotations
 
 import math
-import numbers
 
 
 class _Bad(Exception):
@@ -241,16 +240,16 @@ def _condition_weights_check(v, hp, algo):
             raise _Bad(f"a mapping of condition names of {spec!r} ({', '.join(names)}) to numbers; unknown: "
                        f"{', '.join(unknown)}")
         v = [v.get(n, 1.0) for n in names]
+    expected = "null, a list of numbers (finite numbers >= 0, not all 0; one per condition), or a mapping " \
+               "condition name -> number"
     if not isinstance(v, (list, tuple)) or not v:
-        raise _Bad("null, a list of numbers >= 0 (one per condition), or a mapping condition name -> number")
-    out = []
-    for w in v:
-        if isinstance(w, bool) or not isinstance(w, numbers.Real) or not math.isfinite(w) or w < 0:
-            raise _Bad("finite numbers >= 0, one per condition")
-        out.append(float(w))
-    if not sum(out) > 0:
-        raise _Bad("numbers >= 0, not all 0")
-    return out
+        raise _Bad(expected)
+    from .distribution import _check_weights  # the run record's own check of the numbers (the count: config)
+
+    try:
+        return _check_weights(v, len(v))
+    except ValueError:
+        raise _Bad(expected) from None
 
 
 def _residual_base_check(v, hp, algo):

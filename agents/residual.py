@@ -89,7 +89,28 @@ def _reset_controller(ctrl):
         reset()
 
 
-class ResidualWrapper(gym.Wrapper):
+class _BaseOnce:
+    """What both residual wrappers share: the base acts on each observation once (its filter advances one
+    step per call), at once when the agent sees its action (``observe_base``), else when the agent acts on the
+    observation (so never on an episode's last one). Needs ``self.base`` and ``self.observe_base``."""
+
+    _seen = None  # the last observation and its episode-start flag(s)
+    _base_action = None  # the base's action on it, once computed
+
+    def _observe(self, obs, start):
+        self._seen, self._base_action = (obs, start), None
+        if not self.observe_base:
+            return obs
+        return _with_base(obs, self._base_now())
+
+    def _base_now(self):
+        if self._base_action is None:
+            obs, start = self._seen
+            self._base_action, _ = self.base.predict(obs, episode_start=start, deterministic=True)
+        return self._base_action
+
+
+class ResidualWrapper(_BaseOnce, gym.Wrapper):
     """Env whose action is a residual on a base controller's action.
 
     Parameters
@@ -123,22 +144,6 @@ class ResidualWrapper(gym.Wrapper):
         self.base = make_base_controller(base, env)
         if self.observe_base:
             self.observation_space = _base_space(env.observation_space, int(np.prod(env.action_space.shape)))
-        self._seen = None  # the last observation and whether it started an episode
-        self._base_action = None
-
-    def _observe(self, obs, start: bool):
-        # the base acts on each observation once (its filter advances one step per call): at once when the
-        # agent sees its action, else when the agent acts on the observation (never for an episode's last one)
-        self._seen, self._base_action = (obs, start), None
-        if not self.observe_base:
-            return obs
-        return _with_base(obs, self._base_now())
-
-    def _base_now(self):
-        if self._base_action is None:
-            obs, start = self._seen
-            self._base_action, _ = self.base.predict(obs, episode_start=start, deterministic=True)
-        return self._base_action
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -157,7 +162,7 @@ class ResidualWrapper(gym.Wrapper):
         return self._observe(obs, False), reward, terminated, truncated, info
 
 
-class VecResidualWrapper(VecEnvWrapper):
+class VecResidualWrapper(_BaseOnce, VecEnvWrapper):
     """:class:`ResidualWrapper` for an SB3 ``VecEnv``: one batched base controller for all envs.
 
     ``base`` is a controller name (built on ``venv``) or an object whose ``predict``
@@ -173,21 +178,6 @@ class VecResidualWrapper(VecEnvWrapper):
         self.penalty = _check_scale(penalty)
         self._residual = None
         self.base = make_base_controller(base, venv)
-        self._seen = None
-        self._base_actions = None
-
-    def _observe(self, obs, starts):
-        # the base acts on each observation once (see ResidualWrapper._observe)
-        self._seen, self._base_actions = (obs, starts), None
-        if not self.observe_base:
-            return obs
-        return _with_base(obs, self._base_now())
-
-    def _base_now(self):
-        if self._base_actions is None:
-            obs, starts = self._seen
-            self._base_actions, _ = self.base.predict(obs, episode_start=starts, deterministic=True)
-        return self._base_actions
 
     def _terminal_base_actions(self, obs, infos, done_idx):
         """The base's actions on the final observations of the envs ``done_idx``, from a copy of it (the base itself
@@ -198,7 +188,7 @@ class VecResidualWrapper(VecEnvWrapper):
         try:
             probe = copy.deepcopy(self.base)
         except Exception:  # noqa: BLE001 - a user's base that does not copy: the step-old action instead
-            return self._base_actions
+            return self._base_action
         actions, _ = probe.predict(batch, episode_start=np.zeros(self.num_envs, dtype=bool), deterministic=True)
         return np.asarray(actions)
 
@@ -219,8 +209,9 @@ class VecResidualWrapper(VecEnvWrapper):
             # the residual's own cost: it moves off the base controller only where that pays
             rewards = rewards - np.float32(self.penalty) * np.mean(np.square(self._residual), axis=-1).astype(
                 np.float32)
-        done_idx = [i for i, info in enumerate(infos) if info.get("terminal_observation") is not None]
-        if self.observe_base and done_idx:
+        done_idx = [i for i, info in enumerate(infos) if info.get("terminal_observation") is not None] \
+            if self.observe_base else []
+        if done_idx:
             # the final observation of an episode (PPO's bootstrap at a time limit) with the base's action on it
             final = self._terminal_base_actions(obs, infos, done_idx)
             for i in done_idx:
