@@ -277,6 +277,7 @@ CHECKS = {
     "residual_scale": _float_check(0.0),
     "residual_penalty": _float_check(0.0),
     "residual_observe_base": _bool_check,
+    "residual_paired_reward": _bool_check,
     "env_kwargs": _env_kwargs_check,
     "condition_weights": _condition_weights_check,  # before conditions: a mapping reads the suite's names
     "conditions": _conditions_check,

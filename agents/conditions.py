@@ -10,7 +10,8 @@ former into the latter (what ``config.yml`` then records).
 Each group is a native batched vector env (:func:`hyperloop_env.envs.sb3.make_sb3_vec_env`)
 of one condition, optionally under a residual base controller built for that condition
 (:class:`agents.residual.VecResidualWrapper`: e.g. LQG, whose filter and gain depend on
-the speed, the noise and the delay). When a group's episode ends (the time limit, the
+the speed, the noise and the delay; with ``paired`` its reward is the improvement over that
+base alone on the same track). When a group's episode ends (the time limit, the
 same step for all its pods) the group draws a new condition and new seeds; a pod that
 had ended early and restarted mid-group is cut there as truncated (SB3's
 ``TimeLimit.truncated`` with its ``terminal_observation``, so PPO bootstraps it).
@@ -52,20 +53,57 @@ def resolve_conditions(spec, where: str = "conditions") -> list[dict] | None:
 
 
 class _Group:
-    """One built condition: the (residual-wrapped) native vector env of ``group_size`` pods."""
+    """One built condition: the (residual-wrapped) native vector env of ``group_size`` pods.
 
-    def __init__(self, env_id, kwargs, group_size, residual):
+    With ``paired`` (a residual only) a twin of the pods runs the residual's base alone on the same seeds, and
+    :meth:`step` returns the pods' rewards minus their twins' (see :class:`ConditionMixVecEnv`).
+    """
+
+    def __init__(self, env_id, kwargs, group_size, residual, paired=False):
         from hyperloop_env.envs.sb3 import make_sb3_vec_env
 
         self.venv = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
         self.inner = self.venv
+        self.twin = self.twin_base = None
         if residual is not None:
-            from .residual import VecResidualWrapper
+            from .residual import VecResidualWrapper, make_base_controller
 
             base, scale, *rest = residual
             self.venv = VecResidualWrapper(self.venv, base=base, scale=scale, penalty=rest[0] if rest else 0.0,
                                            observe_base=bool(rest[1]) if len(rest) > 1 else False)
+            if paired:
+                self.twin = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
+                self.twin_base = make_base_controller(base, self.twin)
         self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
+        self._twin_obs = self._twin_start = None
+
+    def start(self, seed: int) -> np.ndarray:
+        """New episodes for the pods (and their twins) from ``seed``; the pods' first observations."""
+        self.venv.seed(seed)
+        obs = self.venv.reset()
+        if self.twin is not None:
+            self.twin.seed(seed)
+            self._twin_obs = self.twin.reset()
+            self._twin_start = np.ones(self.twin.num_envs, dtype=bool)
+            reset = getattr(self.twin_base, "reset", None)
+            if callable(reset):
+                reset()
+        return obs
+
+    def step(self, actions):
+        if self.twin is None:
+            return self.venv.step(actions)
+        base_actions, _ = self.twin_base.predict(self._twin_obs, episode_start=self._twin_start, deterministic=True)
+        self.twin.step_async(np.clip(np.asarray(base_actions, dtype=np.float32), -1.0, 1.0))
+        obs, rew, done, infos = self.venv.step(actions)
+        self._twin_obs, twin_rew, twin_done, _ = self.twin.step_wait()
+        self._twin_start = np.asarray(twin_done, dtype=bool).copy()
+        return obs, np.asarray(rew, dtype=np.float32) - np.asarray(twin_rew, dtype=np.float32), done, infos
+
+    def close(self):
+        self.venv.close()
+        if self.twin is not None:
+            self.twin.close()
 
 
 class ConditionMixVecEnv(VecEnv):
@@ -85,10 +123,19 @@ class ConditionMixVecEnv(VecEnv):
         ``(base controller name, scale[, penalty[, observe_base]])`` to train a residual on that base, or None.
     weights
         Probabilities of the conditions (default: uniform).
+    paired
+        With a residual: each pod's reward is its own minus that of a twin pod running the base controller
+        alone on the same condition and seed (the same track, sensor noise and parameter draws). The twin does
+        not depend on the agent, so the expected return of every policy moves by the same constant and the
+        best policy is unchanged; what the difference removes is the roughness's share of the return's
+        variance, which otherwise buries a residual's small gain over a strong base (a control variate, as
+        common random numbers in simulation). After a pod or its twin ends early the two run different
+        episodes until their group's ends (still unbiased, no longer paired). Costs a second env and base
+        per group.
     """
 
     def __init__(self, env_id: str, env_kwargs: dict, conditions: list[dict], n_envs: int, group_size: int = 8,
-                 seed: int = 0, residual: tuple | None = None, weights=None):
+                 seed: int = 0, residual: tuple | None = None, weights=None, paired: bool = False):
         if group_size < 1 or n_envs % group_size:
             raise ValueError(f"n_envs ({n_envs}) must be a positive multiple of the group size ({group_size})")
         if not conditions:
@@ -98,6 +145,9 @@ class ConditionMixVecEnv(VecEnv):
         self.group_size = int(group_size)
         self.n_groups = n_envs // group_size
         self.residual = residual
+        if paired and residual is None:
+            raise ValueError("paired: needs a residual (the twin pods run its base controller alone)")
+        self.paired = bool(paired)
         w = np.ones(len(conditions)) if weights is None else np.asarray(weights, dtype=float)
         if w.shape != (len(conditions),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
             raise ValueError(f"weights must be {len(conditions)} non-negative numbers, not all 0; got {weights!r}")
@@ -129,7 +179,7 @@ class ConditionMixVecEnv(VecEnv):
     # ------------------------------------------------------------------ pool
     def _take(self, k: int) -> _Group:
         free = self._pool.setdefault(k, [])
-        return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual)
+        return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual, self.paired)
 
     def _give(self, k: int, g: _Group) -> None:
         self._pool.setdefault(k, []).append(g)
@@ -141,8 +191,7 @@ class ConditionMixVecEnv(VecEnv):
         g = self._take(k)
         self.groups[i] = (k, g)
         self.condition_counts[k] += 1
-        g.venv.seed(int(self.rng.integers(0, TRAINING_SEED_LIMIT - self.group_size)))
-        obs = g.venv.reset()
+        obs = g.start(int(self.rng.integers(0, TRAINING_SEED_LIMIT - self.group_size)))
         self.steps[i] = 0
         self.limits[i] = g.max_steps
         return obs
@@ -162,7 +211,7 @@ class ConditionMixVecEnv(VecEnv):
         obs_all, rew_all, done_all, infos_all = [], [], [], []
         for i in range(self.n_groups):
             _, g = self.groups[i]
-            obs, rew, done, infos = g.venv.step(self._actions[self._slice(i)])
+            obs, rew, done, infos = g.step(self._actions[self._slice(i)])
             self.steps[i] += 1
             infos = [dict(x) for x in infos]
             if self.steps[i] >= self.limits[i]:
@@ -183,10 +232,10 @@ class ConditionMixVecEnv(VecEnv):
     def close(self):
         for lst in self._pool.values():
             for g in lst:
-                g.venv.close()
+                g.close()
         for entry in self.groups:
             if entry is not None:
-                entry[1].venv.close()
+                entry[1].close()
 
     def seed(self, seed=None):
         self.rng = np.random.default_rng(seed)

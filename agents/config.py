@@ -74,6 +74,9 @@ TRAINING_KEYS: dict[str, Any] = {
     "residual_scale": 0.5,  # env action = clip(base + scale * agent, -1, 1)
     "residual_penalty": 0.0,  # training reward - penalty * mean(agent action²) (agents.residual)
     "residual_observe_base": False,  # the agent also observes the base's action (agents.residual)
+    # with conditions: the reward is the pod's minus a twin pod's running the base alone on the same seed
+    # (agents.conditions.ConditionMixVecEnv, paired)
+    "residual_paired_reward": False,
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
     "conditions": None,
@@ -289,6 +292,9 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
     if hp.get("residual_observe_base") and not hp.get("residual"):
         _fail(sources, "residual_observe_base", "residual_observe_base: needs residual: true (the base whose action "
                                                 "the agent would observe)")
+    if hp.get("residual_paired_reward") and not (hp.get("residual") and hp.get("conditions")):
+        _fail(sources, "residual_paired_reward", "residual_paired_reward: needs residual: true and conditions (the "
+                                                 "twin pods of a condition mixture run the residual's base alone)")
     if hp.get("condition_weights") is not None:
         n = len(hp["conditions"]) if hp.get("conditions") else 0
         if not n:

@@ -150,3 +150,60 @@ def test_condition_weights_reach_the_mixture():
     mix = venv.venv if hasattr(venv, "venv") else venv
     np.testing.assert_allclose(mix.weights, [0.0, 1.0])
     venv.close()
+
+
+def test_paired_reward_is_the_gain_over_the_base_alone_on_the_same_track():
+    """residual_paired_reward: each pod's reward minus its twin's, the twin running the base alone on the same
+    seed. A zero residual is the base itself, so the difference is exactly 0; a residual's difference is its
+    reward minus the base's own rollout of that track, computed independently here."""
+    conds = [{"speed_m_s": 100.0}, {"sensor_delay_steps": 1}]
+    kw = dict(SHORT, observe="sensors")
+    mix = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=4, group_size=2, seed=3,
+                             residual=("lqg", 0.1, 0.5), paired=True)
+    mix.reset()
+    zero = np.zeros((4,) + mix.action_space.shape, dtype=np.float32)
+    for _ in range(30):
+        mix.step_async(zero)
+        _, rew, _, _ = mix.step_wait()
+        assert np.all(rew == 0.0)
+    mix.close()
+
+    # one group of two pods, a random residual over two episodes: against the same draws run by hand, with the
+    # residual unpaired and with the base alone (a residual of scale 0); no penalty, whose share the
+    # difference keeps
+    rng = np.random.default_rng(0)
+    acts = np.clip(rng.normal(0.0, 0.3, (40, 2) + mix.action_space.shape), -1, 1).astype(np.float32)
+
+    def run(paired_env: bool):
+        m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds[:1], n_envs=2, group_size=2, seed=5,
+                               residual=("lqg", 0.1, 0.0), paired=paired_env)
+        m.reset()
+        out = []
+        for a in acts:
+            m.step_async(a)
+            out.append(m.step_wait()[1])
+        m.close()
+        return np.array(out)
+
+    paired, unpaired = run(True), run(False)
+    # the base alone on the same draws: a residual of 0 without the penalty's charge
+    m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds[:1], n_envs=2, group_size=2, seed=5,
+                           residual=("lqg", 0.0, 0.0), paired=False)
+    m.reset()
+    base = np.array([(m.step_async(a), m.step_wait()[1])[1] for a in acts])
+    m.close()
+    np.testing.assert_allclose(paired, unpaired - base, rtol=1e-5, atol=1e-6)
+    assert np.std(paired) < 0.1 * np.std(unpaired)  # the roughness's variance is what the difference removes
+
+
+def test_paired_reward_needs_a_residual_and_conditions():
+    from agents.config import validate_hyperparams
+
+    for hp in ({"residual_paired_reward": True}, {"residual_paired_reward": True, "residual": True},
+               {"residual_paired_reward": True, "conditions": [{}]}):
+        with pytest.raises(ValueError, match="residual_paired_reward: needs residual: true and conditions"):
+            validate_hyperparams("ppo", hp)
+    with pytest.raises(ValueError, match="paired: needs a residual"):
+        ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [{}], n_envs=1, group_size=1, paired=True)
+    assert validate_hyperparams("ppo", {"residual_paired_reward": True, "residual": True, "conditions": [{}]})[
+        "residual_paired_reward"] is True

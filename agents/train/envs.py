@@ -126,7 +126,8 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
                     hp.get("residual_observe_base", False)) if hp["residual"] else None
         try:
             venv = ConditionMixVecEnv(env_id, env_kwargs, hp["conditions"], n_envs=n_envs, group_size=group,
-                                      seed=seed, residual=residual, weights=hp.get("condition_weights"))
+                                      seed=seed, residual=residual, weights=hp.get("condition_weights"),
+                                      paired=bool(hp.get("residual_paired_reward")))
         except (TypeError, ValueError) as e:
             raise CLIError(f"conditions: {e}") from None
         venv = VecMonitor(venv)
