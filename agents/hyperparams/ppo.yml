@@ -8,7 +8,9 @@ hyperloop_env/HyperloopPod-v1:
   # benchmarked on the suite (leaderboard.md in the run directory). Why this structure and these numbers
   # (docs/benchmarks.md, "The shipped policy"): a plain PPO/SAC agent on the mixture stays far above LQG within
   # the 15-minute budget, and a residual with more authority passes sensor noise on to the actuators
-  # (flat track: residual scale 0.2 gave 4.7x lead_pd's Wk; 0.1 with the penalty 1.4x; this 0.05: see the docs).
+  # (flat track: residual scale 0.2 gave 4.7x lead_pd's Wk; 0.1 with the penalty 1.4x) unless its reward is the
+  # gain over LQG alone on the same track (residual_paired_reward): without it the residual learned nothing but
+  # noise (0.2 % above LQG's Wk), with it the residual at 0.1 is below LQG in every scored condition.
   env_kwargs:
     actuators: physical
     observe: sensors
@@ -18,10 +20,13 @@ hyperloop_env/HyperloopPod-v1:
   condition_group_size: 8
   residual: true
   residual_base: lqg
-  residual_scale: 0.05
+  residual_scale: 0.1
   residual_penalty: 0.5
-  # Speed here (2-core VM, 1 torch thread, 64 pods, the LQG base batched per group): 5,600-8,500 env-steps/s
-  # (the low end beside other jobs). 5M steps: ~10 min, plus ~2 min for the suite on 2 worker processes.
+  # each pod's reward minus a twin's running LQG alone on the same seed (agents.conditions, paired): the same
+  # optimum, without the roughness's variance in the return
+  residual_paired_reward: true
+  # Speed here (2-core VM, 1 torch thread, 64 pods, the LQG base batched per group, the paired twins): about
+  # 13,000 env-steps/s on a quiet machine. 5M steps: ~6.5 min, plus ~3 min for the suite on 2 worker processes.
   n_timesteps: 5000000
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)"

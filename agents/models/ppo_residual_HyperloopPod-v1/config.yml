@@ -1,5 +1,5 @@
 # Resolved ppo hyperparameters of this run (defaults + --config + flags).
-# Reuse with: python train.py --algo ppo --env hyperloop_env/HyperloopPod-v1 --config /tmp/runs_final/ppo_HyperloopPod_0/config.yml
+# Reuse with: python train.py --algo ppo --env hyperloop_env/HyperloopPod-v1 --config /tmp/s19/runs/paired2/config.yml
 hyperloop_env/HyperloopPod-v1:
   n_timesteps: 5000000
   policy: MlpPolicy
@@ -8,8 +8,10 @@ hyperloop_env/HyperloopPod-v1:
   frame_stack: 1
   residual: true
   residual_base: lqg
-  residual_scale: 0.05
+  residual_scale: 0.1
   residual_penalty: 0.5
+  residual_observe_base: false
+  residual_paired_reward: true
   env_kwargs:
     actuators: physical
     observe: sensors
@@ -46,6 +48,7 @@ hyperloop_env/HyperloopPod-v1:
   - scenario: white_noise_1mm
   - scenario: combined_sines
   condition_group_size: 8
+  condition_weights: null
   eval_freq: 1000000
   eval_seeds: 2
   eval_scenarios:
