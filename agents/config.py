@@ -74,8 +74,9 @@ TRAINING_KEYS: dict[str, Any] = {
     "residual_scale": 0.5,  # env action = clip(base + scale * agent, -1, 1)
     "residual_penalty": 0.0,  # training reward - penalty * mean(agent action²) (agents.residual)
     "residual_observe_base": False,  # the agent also observes the base's action (agents.residual)
-    # with conditions: the reward is the pod's minus a twin pod's running the base alone on the same seed
-    # (agents.conditions.ConditionMixVecEnv, paired)
+    # with a residual on conditions: the reward is the pod's minus a twin pod's running the base alone on the
+    # same seed (agents.conditions.ConditionMixVecEnv, paired); the default file's true lapses when a config
+    # turns the residual or the mixture off
     "residual_paired_reward": False,
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
@@ -292,6 +293,11 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
     if hp.get("residual_observe_base") and not hp.get("residual"):
         _fail(sources, "residual_observe_base", "residual_observe_base: needs residual: true (the base whose action "
                                                 "the agent would observe)")
+    if hp.get("residual_paired_reward") and not (hp.get("residual") and hp.get("conditions")):
+        if isinstance(sources, dict) and sources.get("residual_paired_reward") == default_file_label(algo):
+            # the default file's pairing is for its own residual mixture: a config that turns the residual or the
+            # mixture off has turned it off with them, and is not told about a key it never set
+            hp["residual_paired_reward"] = False
     if hp.get("residual_paired_reward") and not (hp.get("residual") and hp.get("conditions")):
         _fail(sources, "residual_paired_reward", "residual_paired_reward: needs residual: true and conditions (the "
                                                  "twin pods of a condition mixture run the residual's base alone)")

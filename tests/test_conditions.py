@@ -207,3 +207,16 @@ def test_paired_reward_needs_a_residual_and_conditions():
         ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [{}], n_envs=1, group_size=1, paired=True)
     assert validate_hyperparams("ppo", {"residual_paired_reward": True, "residual": True, "conditions": [{}]})[
         "residual_paired_reward"] is True
+
+
+def test_the_default_pairing_leaves_with_the_residual_or_the_mixture():
+    """The default file pairs its residual mixture's rewards; a config that turns the residual or the mixture off
+    trains unpaired (no error about a key it never set), while a config that asks for pairing without them is
+    refused."""
+    from agents import config as cfg
+
+    assert cfg.load_hyperparams("ppo", hyperloop_env.POD_ID)["residual_paired_reward"] is True
+    for user in ({"residual": False}, {"conditions": None}):
+        assert cfg.load_hyperparams("ppo", hyperloop_env.POD_ID, dict(user))["residual_paired_reward"] is False
+    with pytest.raises(ValueError, match="residual_paired_reward: needs residual: true and conditions"):
+        cfg.load_hyperparams("ppo", hyperloop_env.POD_ID, {"conditions": None, "residual_paired_reward": True})
