@@ -59,6 +59,10 @@ class _Group:
     :meth:`step` returns the pods' rewards minus their twins' (see :class:`ConditionMixVecEnv`).
     """
 
+    # defaults of the attributes added with the pairing: a training env pickled before it (a checkpoint's) resumes
+    twin = twin_base = _twin_obs = _twin_start = _twin_rew = None
+    _steps = 0
+
     def __init__(self, env_id, kwargs, group_size, residual, paired=False):
         from hyperloop_env.envs.sb3 import make_sb3_vec_env
 
@@ -75,7 +79,6 @@ class _Group:
                 self.twin = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
                 self.twin_base = make_base_controller(base, self.twin)
         self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
-        self._twin_obs = self._twin_start = None
 
     def start(self, seed: int) -> np.ndarray:
         """New episodes for the pods (and their twins) from ``seed``; the pods' first observations."""
@@ -85,6 +88,8 @@ class _Group:
             self.twin.seed(seed)
             self._twin_obs = self.twin.reset()
             self._twin_start = np.ones(self.twin.num_envs, dtype=bool)
+            self._twin_rew = np.zeros(self.twin.num_envs, dtype=np.float32)
+            self._steps = 0
             reset = getattr(self.twin_base, "reset", None)
             if callable(reset):
                 reset()
@@ -97,8 +102,16 @@ class _Group:
         self.twin.step_async(np.clip(np.asarray(base_actions, dtype=np.float32), -1.0, 1.0))
         obs, rew, done, infos = self.venv.step(actions)
         self._twin_obs, twin_rew, twin_done, _ = self.twin.step_wait()
-        self._twin_start = np.asarray(twin_done, dtype=bool).copy()
-        return obs, np.asarray(rew, dtype=np.float32) - np.asarray(twin_rew, dtype=np.float32), done, infos
+        self._steps += 1
+        twin_done = np.asarray(twin_done, dtype=bool)
+        twin_rew = np.asarray(twin_rew, dtype=np.float32)
+        # a twin that ends early alone carries its termination penalty (50 per step left) in this step's reward:
+        # subtract its reward of the step before instead (ended together, the two penalties cancel)
+        alone = twin_done & ~np.asarray(done, dtype=bool) & (self._steps < self.max_steps)
+        subtract = np.where(alone, self._twin_rew, twin_rew)
+        self._twin_start = twin_done.copy()
+        self._twin_rew = twin_rew
+        return obs, np.asarray(rew, dtype=np.float32) - subtract, done, infos
 
     def close(self):
         self.venv.close()
@@ -129,10 +142,15 @@ class ConditionMixVecEnv(VecEnv):
         not depend on the agent, so the expected return of every policy moves by the same constant and the
         best policy is unchanged; what the difference removes is the roughness's share of the return's
         variance, which otherwise buries a residual's small gain over a strong base (a control variate, as
-        common random numbers in simulation). After a pod or its twin ends early the two run different
-        episodes until their group's ends (still unbiased, no longer paired). Costs a second env and base
-        per group.
+        common random numbers in simulation). Early ends: a pod's own carries its termination penalty (50 per
+        step left) into its paired reward; at a twin's that the pod does not share, the twin's reward of the
+        step before is subtracted instead of the penalty-laden one; after either, the two run different
+        episodes until their group's ends (the difference is then noise, not a pairing). Exact up to a pod's
+        early end; after it, the twin rewards its finished episode no longer subtracts (about 1 per step on
+        nominal roughness) are small beside its penalty. Costs a second env and base per group.
     """
+
+    paired = False  # (a mixture pickled before the pairing existed resumes unpaired)
 
     def __init__(self, env_id: str, env_kwargs: dict, conditions: list[dict], n_envs: int, group_size: int = 8,
                  seed: int = 0, residual: tuple | None = None, weights=None, paired: bool = False):

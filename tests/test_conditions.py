@@ -220,3 +220,76 @@ def test_the_default_pairing_leaves_with_the_residual_or_the_mixture():
         assert cfg.load_hyperparams("ppo", hyperloop_env.POD_ID, dict(user))["residual_paired_reward"] is False
     with pytest.raises(ValueError, match="residual_paired_reward: needs residual: true and conditions"):
         cfg.load_hyperparams("ppo", hyperloop_env.POD_ID, {"conditions": None, "residual_paired_reward": True})
+
+
+class _Push:
+    """A base controller that holds every actuator at +1 (the pod soon leaves its valid range)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(obs)
+        return np.ones(obs.shape[:-1] + (4,), dtype=np.float32), None
+
+
+def test_paired_reward_at_early_ends():
+    """A twin that ends early alone does not hand its termination penalty to its pod; a pod that ends early
+    carries its own; ended together, the penalties cancel."""
+    kw = {"episode_s": 1.0, "actuators": "ideal"}  # ±1 = 50 kN: a +1 pod leaves its travel range
+
+    def run(scale, action):
+        m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, [{}], n_envs=1, group_size=1, seed=0,
+                               residual=(_Push(), scale, 0.0), paired=True)
+        m.reset()
+        rews, dones, twin_ends = [], [], []
+        for _ in range(m.limits[0]):
+            m.step_async(np.full((1, 4), action, dtype=np.float32))
+            _, r, d, _ = m.step_wait()
+            rews.append(float(r[0]))
+            dones.append(bool(d[0]))
+            twin_ends.append(bool(m.groups[0][1]._twin_start[0]))
+        m.close()
+        return np.array(rews), np.array(dones), np.array(twin_ends)
+
+    # the pod is the base (+1), so both end together, at every early end: the difference is 0 throughout
+    rews, dones, _ = run(0.0, 0.0)
+    assert dones[:-1].any(), "the +1 base should end an episode early"
+    assert np.all(rews == 0.0)
+    # the pod holds 0 (base + 1 x -1), the twin +1 ends early alone: no penalty spike reaches the pod
+    rews, dones, twin_ends = run(1.0, -1.0)
+    assert not dones[:-1].any() and twin_ends[:-1].any()
+    # a penalty would be 50 per step left (thousands here); the twin's own rewards under +1 reach ~100
+    assert np.max(np.abs(rews)) < 500.0, np.max(np.abs(rews))
+    # the pod pushes +1 (base 0 would need another base): its own early end carries its penalty
+    m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, [{}], n_envs=1, group_size=1, seed=0,
+                           residual=("passive", 1.0, 0.0), paired=True)
+    m.reset()
+    seen = []
+    for _ in range(m.limits[0]):
+        m.step_async(np.ones((1, 4), dtype=np.float32))
+        _, r, d, _ = m.step_wait()
+        seen.append((float(r[0]), bool(d[0])))
+    m.close()
+    first_end = next(i for i, (_, d) in enumerate(seen) if d)
+    assert first_end < len(seen) - 1 and seen[first_end][0] < -50.0 * (len(seen) - first_end - 1) * 0.9
+
+
+def test_pairing_reaches_the_mixture_and_old_pickles_resume():
+    from agents.config import validate_hyperparams
+    from agents.train.envs import make_train_env
+
+    hp = validate_hyperparams("ppo", {"conditions": [{}], "residual": True, "residual_base": "lqg",
+                                      "residual_paired_reward": True, "n_envs": 2, "condition_group_size": 2,
+                                      "env_kwargs": dict(SHORT), "normalize": False})
+    venv = make_train_env("ppo", hyperloop_env.POD_ID, hp, seed=0)
+    mix = venv.venv if hasattr(venv, "venv") else venv
+    assert mix.paired and all(g.twin is not None for lst in mix._pool.values() for g in lst)
+    venv.close()
+    # a mixture pickled before the pairing existed (a checkpoint's) lacks its attributes: it resumes unpaired
+    old = ConditionMixVecEnv(hyperloop_env.POD_ID, SHORT, [{}], n_envs=1, group_size=1, residual=("lqg", 0.1))
+    old.reset()
+    for obj in [old] + [g for lst in old._pool.values() for g in lst] + [g for _, g in old.groups]:
+        for name in ("paired", "twin", "twin_base", "_twin_obs", "_twin_start", "_twin_rew", "_steps"):
+            obj.__dict__.pop(name, None)
+    for _ in range(25):  # past a group restart (20 steps), which takes from the pool
+        old.step_async(np.zeros((1, 4), dtype=np.float32))
+        assert np.all(np.isfinite(old.step_wait()[1]))
+    old.close()

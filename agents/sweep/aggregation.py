@@ -27,7 +27,7 @@ KEY_METRICS = (
 CURVES = (
     ("eval/wk_rms_m_s2", "in-training evaluation: Wk RMS [m/s²]"),
     ("eval/mean_reward", "in-training evaluation: episode reward"),
-    ("rollout/ep_rew_mean", "training episodes: mean return (SB3)"),
+    ("rollout/ep_rew_mean", "training episodes: mean return (SB3; paired: the gain over the base)"),
 )
 
 
