@@ -60,10 +60,12 @@ def run_final_benchmark(agent_name: str, agent_policy, env_id: str, hp: dict, se
         raise CLIError(str(e), code=1) from None
 
 
-def run_final_suite(agent_name: str, model_path: Path, hp: dict, od: OutputDir, progress: bool = True) -> dict | None:
+def run_final_suite(agent_name: str, model_path: Path, hp: dict, od: OutputDir, progress: bool = True,
+                    env_id: str | None = None) -> dict | None:
     """The saved model beside the classical controllers on the suite ``hp["benchmark_suite"]``: the
     leaderboard (and the per-condition report) is staged into the run directory ``od``, with the
-    learning curve of ``evaluations.csv`` (figures/learning_curve.png)."""
+    learning curve of ``evaluations.csv`` (figures/learning_curve.png) against the baselines on the
+    in-training evaluation's own episodes (``env_id``: the run's env, default the suite's)."""
     from hyperloop_env import suite as suite_mod
 
     try:
@@ -82,22 +84,42 @@ def run_final_suite(agent_name: str, model_path: Path, hp: dict, od: OutputDir, 
                                     max_workers=workers if workers > 1 else None)
     except OutputDirError as e:
         raise CLIError(str(e), code=1) from None
-    _learning_curve(od, model_path.parent / "evaluations.csv", board)
+    _learning_curve(od, model_path.parent / "evaluations.csv", board, hp, env_id or s.env_id)
     print("\n".join(board["finding"]))
     print(f"wrote {model_path.parent / 'leaderboard.md'}, leaderboard.json, report.md")
     return board
 
 
-def _learning_curve(od: OutputDir, csv_path: Path, board: dict) -> None:
+#: the baselines drawn as lines in the learning curve
+CURVE_BASELINES = ("passive", "lead_pd", "lqg", "mpc")
+
+
+def _curve_baselines(hp: dict, env_id: str, board: dict) -> dict:
+    """Each of :data:`CURVE_BASELINES`' Wk RMS on the episodes the in-training evaluation ran (its env arguments,
+    scenarios and seeds), so that the lines compare with the curve: the suite's nominal condition has other
+    seeds (there, LQG's 0.809 against 0.817 on the two default evaluation seeds). The suite's nominal figures
+    if that cannot be evaluated (with a warning)."""
+    from hyperloop_env.benchmark import evaluate_summary, make_baseline
+
+    seeds, scenarios = cfg.seed_list(hp["eval_seeds"]), list(hp["eval_scenarios"])
+    try:
+        return {name: evaluate_summary(make_baseline(name, env_id, hp["env_kwargs"]), env_id, hp["env_kwargs"],
+                                       scenarios, seeds)["wk_rms_m_s2"] for name in CURVE_BASELINES}
+    except Exception as e:  # noqa: BLE001 - a figure's reference lines must not cost the run its leaderboard
+        _warn(f"learning curve: baselines on the evaluation episodes failed ({type(e).__name__}: {e}); "
+              "drawing the suite's nominal figures instead (other seeds)")
+    nominal = board["condition_wk_rms_m_s2"]
+    return {name: per["nominal"] for name, per in nominal.items() if "nominal" in per and name in CURVE_BASELINES}
+
+
+def _learning_curve(od: OutputDir, csv_path: Path, board: dict, hp: dict, env_id: str) -> None:
     """figures/learning_curve.png from the in-training evaluations (when the report module can draw it)."""
     from hyperloop_env import report
 
     plot = getattr(report, "plot_learning_curve", None)
     if plot is None or not csv_path.is_file():
         return
-    nominal = board["condition_wk_rms_m_s2"]
-    lines = {name: per["nominal"] for name, per in nominal.items()
-             if "nominal" in per and name in ("passive", "lead_pd", "lqg", "mpc")}
+    lines = _curve_baselines(hp, env_id, board)
 
     def build(d: Path):
         (d / "figures").mkdir(exist_ok=True)

@@ -480,7 +480,7 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
         agent = algo + ("_residual" if hp["residual"] else "")
         meta = _read_json(run_dir / "run.json")
         if hp.get("benchmark_suite") and not (args.eval_seeds or args.scenarios):
-            run_final_suite(agent, run_dir / "model.zip", hp, od, progress=not args.no_progress)
+            run_final_suite(agent, run_dir / "model.zip", hp, od, progress=not args.no_progress, env_id=env_id)
             return 0
         result = run_final_benchmark(agent, policy, env_id, hp, seeds, scenarios, od,
                                      meta.get("training_seeds") or s.training_seeds, progress=not args.no_progress,
