@@ -68,7 +68,6 @@ class _Group:
 
         self.venv = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
         self.inner = self.venv
-        self.twin = self.twin_base = None
         if residual is not None:
             from .residual import VecResidualWrapper, make_base_controller
 
@@ -90,9 +89,9 @@ class _Group:
             self._twin_start = np.ones(self.twin.num_envs, dtype=bool)
             self._twin_rew = np.zeros(self.twin.num_envs, dtype=np.float32)
             self._steps = 0
-            reset = getattr(self.twin_base, "reset", None)
-            if callable(reset):
-                reset()
+            from .residual import _reset_controller
+
+            _reset_controller(self.twin_base)
         return obs
 
     def step(self, actions):

@@ -298,9 +298,10 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
             # the default file's pairing is for its own residual mixture: a config that turns the residual or the
             # mixture off has turned it off with them, and is not told about a key it never set
             hp["residual_paired_reward"] = False
-    if hp.get("residual_paired_reward") and not (hp.get("residual") and hp.get("conditions")):
-        _fail(sources, "residual_paired_reward", "residual_paired_reward: needs residual: true and conditions (the "
-                                                 "twin pods of a condition mixture run the residual's base alone)")
+        else:
+            _fail(sources, "residual_paired_reward", "residual_paired_reward: needs residual: true and conditions "
+                                                     "(the twin pods of a condition mixture run the residual's base "
+                                                     "alone)")
     if hp.get("condition_weights") is not None:
         n = len(hp["conditions"]) if hp.get("conditions") else 0
         if not n:

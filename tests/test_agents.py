@@ -538,3 +538,27 @@ def test_sigint_saves_a_checkpoint_that_resume_loads(tmp_path):
     r = _train("--resume", tmp_path / "int", "--timesteps", steps + 100, "--no-benchmark")
     assert f"at {steps} steps" in r.stdout
     assert _num_timesteps(tmp_path / "int" / "model.zip") == steps + 100
+
+
+def test_the_learning_curve_lines_are_the_baselines_on_the_evaluation_episodes(monkeypatch, capsys):
+    """The learning curve's baseline lines come from the in-training evaluation's own episodes (its env
+    arguments, scenarios and seeds), not from the suite's nominal seeds; the suite's figures are the fallback."""
+    from agents.train import evaluation as ev
+    from hyperloop_env.benchmark import evaluate_summary, make_baseline
+
+    hp = {"eval_seeds": [1_000_000, 1_000_001], "eval_scenarios": ["roughness"],
+          "env_kwargs": {"episode_s": 0.2, "actuators": "physical", "observe": "sensors"}}
+    board = {"condition_wk_rms_m_s2": {name: {"nominal": 9.0} for name in ev.CURVE_BASELINES}}
+    lines = ev._curve_baselines(hp, hyperloop_env.POD_ID, board)
+    assert set(lines) == set(ev.CURVE_BASELINES)
+    lqg = make_baseline("lqg", hyperloop_env.POD_ID, hp["env_kwargs"])
+    assert lines["lqg"] == evaluate_summary(lqg, hyperloop_env.POD_ID, hp["env_kwargs"], ["roughness"],
+                                            hp["eval_seeds"])["wk_rms_m_s2"]
+    assert lines["passive"] > lines["lead_pd"] > lines["lqg"] > lines["mpc"] > 0
+
+    def broken(*a, **k):
+        raise RuntimeError("no controller")
+
+    monkeypatch.setattr("hyperloop_env.benchmark.make_baseline", broken)
+    assert ev._curve_baselines(hp, hyperloop_env.POD_ID, board) == {n: 9.0 for n in ev.CURVE_BASELINES}
+    assert "drawing the suite's nominal figures instead" in capsys.readouterr().err

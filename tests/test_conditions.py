@@ -293,27 +293,3 @@ def test_pairing_reaches_the_mixture_and_old_pickles_resume():
         old.step_async(np.zeros((1, 4), dtype=np.float32))
         assert np.all(np.isfinite(old.step_wait()[1]))
     old.close()
-
-
-def test_the_learning_curve_lines_are_the_baselines_on_the_evaluation_episodes(monkeypatch, capsys):
-    """The learning curve's baseline lines come from the in-training evaluation's own episodes (its env
-    arguments, scenarios and seeds), not from the suite's nominal seeds; the suite's figures are the fallback."""
-    from agents.train import evaluation as ev
-    from hyperloop_env.benchmark import evaluate_summary, make_baseline
-
-    hp = {"eval_seeds": [1_000_000, 1_000_001], "eval_scenarios": ["roughness"],
-          "env_kwargs": {"episode_s": 0.2, "actuators": "physical", "observe": "sensors"}}
-    board = {"condition_wk_rms_m_s2": {name: {"nominal": 9.0} for name in ev.CURVE_BASELINES}}
-    lines = ev._curve_baselines(hp, hyperloop_env.POD_ID, board)
-    assert set(lines) == set(ev.CURVE_BASELINES)
-    lqg = make_baseline("lqg", hyperloop_env.POD_ID, hp["env_kwargs"])
-    assert lines["lqg"] == evaluate_summary(lqg, hyperloop_env.POD_ID, hp["env_kwargs"], ["roughness"],
-                                            hp["eval_seeds"])["wk_rms_m_s2"]
-    assert lines["passive"] > lines["lead_pd"] > lines["lqg"] > lines["mpc"] > 0
-
-    def broken(*a, **k):
-        raise RuntimeError("no controller")
-
-    monkeypatch.setattr("hyperloop_env.benchmark.make_baseline", broken)
-    assert ev._curve_baselines(hp, hyperloop_env.POD_ID, board) == {n: 9.0 for n in ev.CURVE_BASELINES}
-    assert "drawing the suite's nominal figures instead" in capsys.readouterr().err
