@@ -26,7 +26,7 @@ hyperloop_env/HyperloopPod-v1:
   # optimum, without the roughness's variance in the return
   residual_paired_reward: true
   # Speed here (2-core VM, 1 torch thread, 64 pods, the LQG base batched per group, the paired twins): about
-  # 13,000 env-steps/s on a quiet machine. 5M steps: ~6.5 min, plus ~3 min for the suite on 2 worker processes.
+  # 12,500 env-steps/s on a quiet machine. 5M steps: ~6.5 min, plus ~3 min for the suite on 2 worker processes.
   n_timesteps: 5000000
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)"
