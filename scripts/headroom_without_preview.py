@@ -16,9 +16,9 @@ import numpy as np
 
 import hyperloop_env
 from baselines.mpc import MPC
-from baselines.preview import PreviewLQR
-from hyperloop_env.benchmark import make_baseline
-from hyperloop_env.evaluation import episode_metrics, rollout
+from baselines.preview_control import PreviewLQR
+from hyperloop_env.benchmark.engine import make_baseline
+from hyperloop_env.metrics.evaluation import episode_metrics, rollout
 
 CONDITIONS = {"nominal": {}, "speed_250": {"speed_m_s": 250.0}, "roughness_x4": {"roughness_A_m": 4e-6},
               "speed_50": {"speed_m_s": 50.0}}

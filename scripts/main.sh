@@ -3,8 +3,4 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 . scripts/setup.sh
-if [ -f train.py ]; then
-  python train.py "$@"
-else
-  python -m hyperloop_env.reproduce --out reproduction "$@"
-fi
+python train.py "$@"

@@ -20,8 +20,8 @@ import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, Literal
 
-from ..params import ActuatorParams, QuarterParams, VehicleParams
-from .core import TaskConfig
+from hyperloop_env.envs.core import TaskConfig
+from hyperloop_env.model.params import ActuatorParams, QuarterParams, VehicleParams
 
 __all__ = ["EnvConfig", "PodConfig", "QuarterConfig", "Actuators", "Scenario", "SpeedProfile", "SensorNoise",
            "check_arguments"]

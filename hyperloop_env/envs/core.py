@@ -18,17 +18,31 @@ import math
 import numpy as np
 from gymnasium.utils import seeding
 
-from .. import physics as ph
-from .._adaptive import AdaptiveKernel, default_mode, one_thread
-from .. import tasks
-from .. import track as trk
-from ..params import ActuatorParams, QuarterParams, VehicleParams
-from .limits import (  # noqa: F401 - the env's arguments and their limits, re-exported
-    ACCELERATION_RESERVE, GAP_RANGE_DECADES, MAX_EPISODE_STEPS, MAX_PITCH_RAD, MAX_PREVIEW_STEPS, MAX_TRACK_BYTES,
-    MAX_TRACK_SAMPLES, RK4_STIFFNESS_LIMIT, SCENARIOS, TERMINATION_PENALTY, TRACK_DX_M, TaskConfig,
-    _check_rk4_step, check_scenario, make_speed_profile, max_acceleration_m_s2, max_gap_m,
+from hyperloop_env.envs import tasks
+from hyperloop_env.envs.adaptive import AdaptiveKernel, default_mode, one_thread
+from hyperloop_env.envs.limits import (
+    ACCELERATION_RESERVE,
+    GAP_RANGE_DECADES,
+    MAX_EPISODE_STEPS,
+    MAX_PITCH_RAD,
+    MAX_PREVIEW_STEPS,
+    MAX_TRACK_BYTES,
+    MAX_TRACK_SAMPLES,
+    RK4_STIFFNESS_LIMIT,
+    SCENARIOS,
+    TERMINATION_PENALTY,
+    TRACK_DX_M,
+    TaskConfig,
+    check_rk4_step,
+    check_scenario,
+    make_speed_profile,
+    max_acceleration_m_s2,
+    max_gap_m,
 )
-
+from hyperloop_env.metrics.criteria import weighting_sos
+from hyperloop_env.model import physics as ph
+from hyperloop_env.model import track as trk
+from hyperloop_env.model.params import ActuatorParams, QuarterParams, VehicleParams
 
 #: the roughest track accepted: 100x the paper's A (an RMS height of several centimetres at 150 m/s)
 MAX_ROUGHNESS_A_M = 1e-4
@@ -116,7 +130,7 @@ class SuspensionCore:
             raise ValueError(f"vehicle must be VehicleParams, got {vehicle!r}")
         if not isinstance(self.quarter, QuarterParams):
             raise ValueError(f"quarter must be QuarterParams, got {quarter!r}")
-        _check_rk4_step(control_dt_s, substeps, n_corners, self.vehicle, self.quarter, actuators, domain_randomization)
+        check_rk4_step(control_dt_s, substeps, n_corners, self.vehicle, self.quarter, actuators, domain_randomization)
         self.actuators = actuators
         self.observe = observe
         self.linear = linear
@@ -222,8 +236,6 @@ class SuspensionCore:
         t[tasks.T_NOISY] = 1.0 if self._noisy else 0.0
         t[tasks.T_VEL_DECAY] = math.exp(-self.control_dt_s / tasks.VELOCITY_ESTIMATE_TAU_S)
         if self.task.weighting == "wk":
-            from ..criteria import weighting_sos
-
             t[tasks.T_USE_WK] = 1.0
             self.sos = np.ascontiguousarray(weighting_sos("wk", 1.0 / self.control_dt_s), dtype=float)
         else:
@@ -258,7 +270,7 @@ class SuspensionCore:
         self._step_one = pair[1]  # one pod (resets): no thread launch
         self._step_out_one = pair_out[1]
         # parallel=True (the vector env): serial or parallel chosen by measured step time, so a
-        # busy machine does not stall the OpenMP threads (see hyperloop_env._adaptive)
+        # busy machine does not stall the OpenMP threads (see hyperloop_env.envs.adaptive)
         self._step_fn = AdaptiveKernel(pair[0], one_thread(pair[0]), mode=default_mode()) if parallel else pair[1]
         # the vector env's step: the task step with its outputs gathered in the same pass (advance_gather)
         self._step_out_fn = AdaptiveKernel(pair_out[0], one_thread(pair_out[0]), mode=default_mode()) if parallel \
@@ -351,7 +363,7 @@ class SuspensionCore:
 
     def set_track(self, i: int, track: trk.TrackProfile):
         if not isinstance(track, trk.TrackProfile):
-            raise ValueError(f"track must be a hyperloop_env.track.TrackProfile, got {type(track).__name__}")
+            raise ValueError(f"track must be a hyperloop_env.model.track.TrackProfile, got {type(track).__name__}")
         n = track.grid.size
         if n > self.grids.shape[1]:
             raise ValueError(f"track grid has {n} samples; at most {self.grids.shape[1]} fit this env")
@@ -394,7 +406,7 @@ class SuspensionCore:
             check_scenario(scenario)
         track = options.get("track")
         if track is not None and not isinstance(track, trk.TrackProfile):
-            raise TypeError(f"reset(options={{'track': ...}}) must be a hyperloop_env.track.TrackProfile, "
+            raise TypeError(f"reset(options={{'track': ...}}) must be a hyperloop_env.model.track.TrackProfile, "
                             f"got {type(track).__name__}")
         if scenario is not None:
             self.scenario = scenario

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..params import QuarterParams, VehicleParams
+from hyperloop_env.model.params import QuarterParams, VehicleParams
 
 SCENARIOS = ("roughness", "bump_5mm", "step_1mm", "white_noise_1mm", "combined_sines")
 
@@ -33,7 +33,7 @@ GAP_RANGE_DECADES = 2.0
 
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
-    """Reward weights and episode-end limits (see :mod:`hyperloop_env.tasks`)."""
+    """Reward weights and episode-end limits (see :mod:`hyperloop_env.envs.tasks`)."""
 
     acc_ref_m_s2: float = 1.0
     effort_weight: float = 0.01
@@ -140,7 +140,7 @@ def max_acceleration_m_s2(vehicle: VehicleParams, q: QuarterParams, max_gap: flo
     ``max_pitch_rad`` and 2x the gap change within a fifth of the margin ``max_gap − h0``,
     whichever binds (the pitch, at Table 2: 0.345 m/s²). At that rate the passive pod
     peaked at 1.67° (accelerating) and 0.88° (braking) over 64 held-out roughness seeds,
-    and ended no episode (tests/test_v1.py).
+    and ended no episode (tests/envs/test_env_dynamics.py).
     """
     H = vehicle.drag_lever_arm_m
     if H <= 0.0:
@@ -171,7 +171,7 @@ MAX_EPISODE_STEPS = 10**7
 RK4_STIFFNESS_LIMIT = 2.7
 
 
-def _check_rk4_step(dt, substeps, n_corners, vehicle, quarter, actuators, dr):
+def check_rk4_step(dt, substeps, n_corners, vehicle, quarter, actuators, dr):
     """Refuse an integration step that cannot resolve the fastest mode (the damper).
 
     The stiffest term is the damper between the primary and the body: with damping

@@ -8,11 +8,19 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .. import physics as ph
-from .. import tasks
-from ..params import QuarterParams, VehicleParams
-from .config import Actuators, EnvConfig, PodConfig, QuarterConfig, Scenario, SensorNoise, SpeedProfile
-from .core import SuspensionCore
+from hyperloop_env.envs import tasks
+from hyperloop_env.envs.config import (
+    Actuators,
+    EnvConfig,
+    PodConfig,
+    QuarterConfig,
+    Scenario,
+    SensorNoise,
+    SpeedProfile,
+)
+from hyperloop_env.envs.core import SuspensionCore
+from hyperloop_env.model import physics as ph
+from hyperloop_env.model.params import QuarterParams, VehicleParams
 
 _NC = ph.N_CSIG
 
@@ -31,20 +39,20 @@ _INFO_KEYS = (
     ("damper_command_N", ph.S_DAMP_CMD),
 )
 # one gather puts the per-corner signals signal-major, so each info entry is a plain slice
-_GATHER = {
+INFO_GATHER = {
     n: np.array([c * _NC + k for _, k in _INFO_KEYS for c in range(n)] + [n * _NC + 0, n * _NC + 2, n * _NC + 3])
     for n in (1, 2)
 }
 
 
-_INFO_NAMES = tuple(name for name, _ in _INFO_KEYS)
+INFO_NAMES = tuple(name for name, _ in _INFO_KEYS)
 
 
 def build_info(sig: np.ndarray, n_corners: int, time_s, terms: np.ndarray, status, cost=0.0) -> dict:
     """``info`` of one pod from its signal row (copied, so later steps cannot change it)."""
-    s = sig[_GATHER[n_corners]]
+    s = sig[INFO_GATHER[n_corners]]
     n = len(_INFO_KEYS) * n_corners
-    info = dict(zip(_INFO_NAMES, s[:n].reshape(len(_INFO_KEYS), n_corners)))  # rows are views of the copy
+    info = dict(zip(INFO_NAMES, s[:n].reshape(len(_INFO_KEYS), n_corners)))  # rows are views of the copy
     pitch, speed, pos = s[n:].tolist()
     info["pitch_rad"] = pitch
     info["speed_m_s"] = speed
@@ -134,7 +142,7 @@ class _SuspensionEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' to make()")
             return None
-        from ..render import render_frame
+        from hyperloop_env.envs.render import render_frame
 
         return render_frame(self)
 
@@ -144,7 +152,7 @@ class _SuspensionEnv(gym.Env):
     # convenience ---------------------------------------------------------------
     @property
     def track(self):
-        """The current episode's :class:`~hyperloop_env.track.TrackProfile`."""
+        """The current episode's :class:`~hyperloop_env.model.track.TrackProfile`."""
         return self.core.tracks[0]
 
     @property
@@ -304,7 +312,7 @@ class PodEnv(_SuspensionEnv):
     config_cls = PodConfig
     n_corners = PodConfig.n_corners
 
-    # the arguments are PodConfig's fields, listed here for help() and editors (tests/test_env_config.py
+    # the arguments are PodConfig's fields, listed here for help() and editors (tests/envs/test_env_config.py
     # keeps the two equal); locals() hands them over without a third copy of the names
     def __init__(
         self,

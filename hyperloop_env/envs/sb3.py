@@ -27,8 +27,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 
-from ..params import QuarterParams, VehicleParams
-from .config import Actuators, PodConfig, QuarterConfig, Scenario, SensorNoise, SpeedProfile
+from hyperloop_env.envs.config import Actuators, PodConfig, QuarterConfig, Scenario, SensorNoise, SpeedProfile
+from hyperloop_env.model.params import QuarterParams, VehicleParams
 
 __all__ = ["SB3VecEnvAdapter", "make_sb3_vec_env"]
 

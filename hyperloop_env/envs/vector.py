@@ -27,11 +27,19 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .. import tasks
-from ..params import QuarterParams, VehicleParams
-from .config import Actuators, EnvConfig, PodConfig, QuarterConfig, Scenario, SensorNoise, SpeedProfile
-from .core import SuspensionCore
-from .pod import _GATHER, _INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv
+from hyperloop_env.envs import tasks
+from hyperloop_env.envs.config import (
+    Actuators,
+    EnvConfig,
+    PodConfig,
+    QuarterConfig,
+    Scenario,
+    SensorNoise,
+    SpeedProfile,
+)
+from hyperloop_env.envs.core import SuspensionCore
+from hyperloop_env.envs.pod import INFO_GATHER, INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv
+from hyperloop_env.model.params import QuarterParams, VehicleParams
 
 #: the vector env's own parameters, before the env arguments
 VECTOR_ARGS = ("num_envs", "max_episode_steps", "autoreset_mode", "parallel")
@@ -40,14 +48,14 @@ VECTOR_ARGS = ("num_envs", "max_episode_steps", "autoreset_mode", "parallel")
 def _fresh_outputs(core: SuspensionCore):
     """Fresh (out, obs, terminated, truncated) arrays for one step of all pods (see :func:`_gather`)."""
     B = core.batch
-    return (np.empty((B, tasks.N_OUT_FIXED + _GATHER[core.n_corners].size)),
+    return (np.empty((B, tasks.N_OUT_FIXED + INFO_GATHER[core.n_corners].size)),
             np.empty((B, core.n_obs_env), np.float32), np.empty(B, dtype=bool), np.empty(B, dtype=bool))
 
 
 def _advance_gather(core: SuspensionCore, max_steps: int):
     """One control step of all pods and its outputs as fresh arrays, in one compiled pass (see :func:`_gather`)."""
     into = _fresh_outputs(core)
-    core.advance_gather(_GATHER[core.n_corners], max_steps, *into)
+    core.advance_gather(INFO_GATHER[core.n_corners], max_steps, *into)
     core.update_speed_reference()
     core.fill_preview(into[1])
     return into
@@ -57,13 +65,13 @@ def _gather(core: SuspensionCore, max_steps: int, into=None, idx=None):
     """The step's outputs of the pods ``idx`` (default all) as fresh arrays: (out, obs, terminated, truncated).
 
     ``out`` columns as in :func:`tasks.gather_outputs` (reward, terms, time, then the info signals
-    in the order of ``pod._GATHER``), ``obs`` float32 (B, n_obs). With ``into=(out, obs,
+    in the order of ``pod.INFO_GATHER``), ``obs`` float32 (B, n_obs). With ``into=(out, obs,
     terminated, truncated)`` the pods ``idx`` are written into those arrays.
     """
     if into is None:
         into = _fresh_outputs(core)
     idx = core._arange if idx is None else idx
-    tasks.gather_outputs(core.fb, core.layout, _GATHER[core.n_corners], max_steps, idx, *into)
+    tasks.gather_outputs(core.fb, core.layout, INFO_GATHER[core.n_corners], max_steps, idx, *into)
     core.fill_preview(into[1], idx)
     return into
 
@@ -72,8 +80,8 @@ def _info(core: SuspensionCore, out: np.ndarray, terminated: np.ndarray) -> dict
     """``info`` as views of the step's fresh output block (nothing is copied; nothing later overwrites it)."""
     n = core.n_corners
     o = tasks.N_OUT_FIXED
-    info = {name: out[:, o + k * n : o + (k + 1) * n] for k, name in enumerate(_INFO_NAMES)}
-    m = o + len(_INFO_NAMES) * n
+    info = {name: out[:, o + k * n : o + (k + 1) * n] for k, name in enumerate(INFO_NAMES)}
+    m = o + len(INFO_NAMES) * n
     info["pitch_rad"] = out[:, m]
     info["speed_m_s"] = out[:, m + 1]
     info["position_m"] = out[:, m + 2]
@@ -223,7 +231,7 @@ class PodVectorEnv(_SuspensionVectorEnv):
 
     single_env_cls = PodEnv
 
-    # PodConfig's fields after the vector env's own parameters (tests/test_env_config.py keeps them equal)
+    # PodConfig's fields after the vector env's own parameters (tests/envs/test_env_config.py keeps them equal)
     def __init__(
         self,
         num_envs: int = 1,

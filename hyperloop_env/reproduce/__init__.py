@@ -30,7 +30,7 @@ discrete closed loop of the linear corner (:func:`sampled_closed_loop`,
 :func:`closed_loop_track_response`), with the continuous loop drawn alongside;
 Fig. 17-21 are episodes of the gymnasium envs (:func:`run_env_episode`).
 The controllers are asked for by name through :mod:`hyperloop_env.plugins` and the
-linear plant comes from :mod:`hyperloop_env.linear`, so this package never imports
+linear plant comes from :mod:`hyperloop_env.model.compensators`, so this package never imports
 ``baselines`` or ``agents``.
 
 Modules, along the paper's sections:
@@ -56,11 +56,19 @@ Paper references are the paper's figure, table and equation numbers;
 
 from __future__ import annotations
 
-from .base import PAPER, FigureSpec, ReproConfig, Row, Section, simulate_pod, simulate_quarter
-from .cli import main
-from .controlled import compute_controlled_psd, compute_controlled_steps
-from .levitation import compute_levitation
-from .loops import (
+from hyperloop_env.reproduce.base import (
+    PAPER,
+    FigureSpec,
+    ReproConfig,
+    Row,
+    Section,
+    simulate_pod,
+    simulate_quarter,
+)
+from hyperloop_env.reproduce.cli import main
+from hyperloop_env.reproduce.controlled import compute_controlled_psd, compute_controlled_steps
+from hyperloop_env.reproduce.levitation import compute_levitation
+from hyperloop_env.reproduce.loops import (
     CONTROLLED,
     closed_loop_track_response,
     continuous_closed_loop,
@@ -70,12 +78,20 @@ from .loops import (
     run_env_episode,
     sampled_closed_loop,
 )
-from .passive import compute_passive_linear, compute_step_responses
-from .pod import compute_controlled_combined_sines, compute_controlled_pod_bump, compute_pod_bump
-from .quarter import compute_controlled_quarter_bump, compute_controlled_white_noise, compute_quarter_bump
-from .sections import CONTROLLED_SECTIONS, SECTIONS
-from .uncertainty import compute_controlled_uncertainty, compute_uncertainty
-from .writer import Report, build_report, write_report
+from hyperloop_env.reproduce.passive import compute_passive_linear, compute_step_responses
+from hyperloop_env.reproduce.pod import (
+    compute_controlled_combined_sines,
+    compute_controlled_pod_bump,
+    compute_pod_bump,
+)
+from hyperloop_env.reproduce.quarter import (
+    compute_controlled_quarter_bump,
+    compute_controlled_white_noise,
+    compute_quarter_bump,
+)
+from hyperloop_env.reproduce.sections import CONTROLLED_SECTIONS, SECTIONS
+from hyperloop_env.reproduce.uncertainty import compute_controlled_uncertainty, compute_uncertainty
+from hyperloop_env.reproduce.writer import Report, build_report, write_report
 
 __all__ = [
     "ReproConfig",

@@ -14,9 +14,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .. import physics, track
-from ..params import ActuatorParams, QuarterParams, VehicleParams
-
+from hyperloop_env.model import physics, stepping, track
+from hyperloop_env.model.params import ActuatorParams, QuarterParams, VehicleParams
 
 #: The paper's printed values (section 2.3, Table 2, section 4); None where it prints none.
 PAPER: dict[str, Any] = {
@@ -115,13 +114,13 @@ class Section:
 # Small helpers
 
 
-def _pairs(values) -> list[list[float]]:
+def complex_pairs(values) -> list[list[float]]:
     """Complex numbers as [re, im], sorted by real part then imaginary part, both descending."""
     out = [[float(np.real(v)), float(np.imag(v))] for v in np.atleast_1d(values)]
     return sorted(out, key=lambda p: (-p[0], -p[1]))
 
 
-def _fmt_complex_pairs(pairs, digits) -> str:
+def format_complex_pairs(pairs, digits) -> str:
     """[[-3.54, 19.2], [-3.54, -19.2], [-23.6, 0]] -> '-3.54 ± 19.2j, -23.6'."""
     parts, seen = [], set()
     for re, im in pairs:
@@ -132,7 +131,7 @@ def _fmt_complex_pairs(pairs, digits) -> str:
     return ", ".join(parts)
 
 
-def _settling_time(t, y, final=1.0, band=0.02) -> float:
+def settling_time(t, y, final=1.0, band=0.02) -> float:
     """Last time |y - final| leaves the ±band·final tube."""
     outside = np.nonzero(np.abs(y - final) > band * abs(final))[0]
     if outside.size == 0:
@@ -160,7 +159,7 @@ def simulate_quarter(params_row, trk, duration_s, dt_s=0.005, substeps=4, speed_
     for k in range(n):
         if policy is not None:
             action[0] = policy(k * dt_s, sig)
-        states, pos, s = physics.quarter_step(states, pos, speed_m_s, action, params_row, trk, dt_s, substeps)
+        states, pos, s = stepping.quarter_step(states, pos, speed_m_s, action, params_row, trk, dt_s, substeps)
         sig = s[0]
         sig_hist[k] = sig
     out = {name: sig_hist[:, i] for i, name in enumerate(physics.CORNER_SIGNALS)}
@@ -184,7 +183,7 @@ def simulate_pod(params_row, trk, duration_s, dt_s=0.005, substeps=4, speed_m_s=
     for k in range(n):
         if policy is not None:
             action[0] = policy(k * dt_s, sig)
-        states, s = physics.pod_step(states, speed_m_s, 0.0, action, params_row, trk, dt_s, substeps)
+        states, s = stepping.pod_step(states, speed_m_s, 0.0, action, params_row, trk, dt_s, substeps)
         sig = s[0]
         sig_hist[k] = sig
     out = {}

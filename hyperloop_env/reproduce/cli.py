@@ -8,10 +8,10 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from ..outdir import HELP_TEXT, OutputDir, OutputDirError
-from .base import ReproConfig
-from .sections import SECTIONS
-from .writer import build_report, write_report
+from hyperloop_env.reproduce.base import ReproConfig
+from hyperloop_env.reproduce.sections import SECTIONS
+from hyperloop_env.reproduce.writer import build_report, write_report
+from hyperloop_env.utils.outdir import HELP_TEXT, OutputDir, OutputDirError
 
 __all__ = ["main"]
 

@@ -11,24 +11,24 @@ import math
 
 import numpy as np
 
-from .base import FigureSpec, ReproConfig, Row, Section, _settling_time
-from .loops import (
-    _CTRL_COLOR,
-    _CTRL_LABEL,
+from hyperloop_env.metrics import criteria, spectra
+from hyperloop_env.reproduce.base import FigureSpec, ReproConfig, Row, Section, settling_time
+from hyperloop_env.reproduce.loops import (
     CONTROLLED,
-    _dominant_mode,
-    _fmt_hz,
-    _fmt_s,
-    _overshoot_pct,
-    _saturated_steps,
+    CONTROLLER_COLORS,
+    CONTROLLER_LABELS,
     closed_loop_track_response,
     continuous_closed_loop,
+    count_saturated_steps,
+    find_dominant_mode,
+    format_hz,
+    format_s,
     make_paper_controller,
     make_paper_env,
+    percent_overshoot,
     run_env_episode,
     sampled_closed_loop,
 )
-
 
 # -- Fig. 14: controlled step responses ---------------------------------------
 
@@ -52,15 +52,15 @@ def compute_controlled_steps(cfg: ReproConfig) -> dict:
         cont = continuous_closed_loop(name, cfg.quarter)
         yc = control.forced_response(cont[1, 0], tc, np.ones_like(tc)).outputs
         final_c = float(np.real(control.dcgain(cont[1, 0])))
-        overshoot = _overshoot_pct(y[i_zs], final)
+        overshoot = percent_overshoot(y[i_zs], final)
         out["cases"][name] = {
             "z_s": y[i_zs], "z_p": y[i_zp], "z_s_continuous": yc,
             "steady_state": final,
             "overshoot_pct": overshoot,
             "peak_time_s": float(t[np.argmax(y[i_zs])]) if overshoot > 0 else math.nan,  # none: monotone
-            "dominant_mode": _dominant_mode(cl.A, dt),
-            "settling_time_s": _settling_time(t, y[i_zs], final),
-            "overshoot_pct_continuous": _overshoot_pct(yc, final_c),
+            "dominant_mode": find_dominant_mode(cl.A, dt),
+            "settling_time_s": settling_time(t, y[i_zs], final),
+            "overshoot_pct_continuous": percent_overshoot(yc, final_c),
             "max_abs_eigenvalue": float(np.abs(np.linalg.eigvals(np.asarray(cl.A))).max()),
             "max_real_pole_continuous": float(np.linalg.eigvals(np.asarray(cont.A)).real.max()),
             "peak_actuator_force_N_per_mm": 1e-3 * float(np.abs(y[cl.output_labels.index("F_cmd")]).max()),
@@ -68,7 +68,7 @@ def compute_controlled_steps(cfg: ReproConfig) -> dict:
         }
     ground = continuous_closed_loop("lead", cfg.quarter, actuator_reaction="ground")
     yg = control.forced_response(ground[1, 0], tc, np.ones_like(tc)).outputs
-    out["lead_overshoot_pct_reaction_to_ground"] = _overshoot_pct(yg, float(np.real(control.dcgain(ground[1, 0]))))
+    out["lead_overshoot_pct_reaction_to_ground"] = percent_overshoot(yg, float(np.real(control.dcgain(ground[1, 0]))))
     out["z_s_lead_reaction_to_ground"] = yg
     return out
 
@@ -99,7 +99,7 @@ def _rows_controlled_steps(d: dict) -> list:
     c = d["cases"]
     return [
         Row("Controlled unit-step overshoot of z_s, lead + PD", "overdamped (Fig. 14)",
-            f"{c['lead_pd']['overshoot_pct']:.1f} % (2 % settling {_fmt_s(c['lead_pd']['settling_time_s'])})",
+            f"{c['lead_pd']['overshoot_pct']:.1f} % (2 % settling {format_s(c['lead_pd']['settling_time_s'])})",
             f"discrete closed loop at {1e3 * d['dt_s']:g} ms; continuous lead + PD: "
             f"{c['lead_pd']['overshoot_pct_continuous']:.1f} %; passive {c['passive']['overshoot_pct']:.1f} %"),
         Row("Controlled unit-step overshoot of z_s, lead on z_p", "reduced vs passive (Fig. 14, section 5)",
@@ -121,10 +121,10 @@ def _plot_controlled_steps(d: dict, fig) -> None:
     k, kc = t <= d["plot_s"] + 1e-9, tc <= d["plot_s"] + 1e-9
     for name in CONTROLLED:
         c = d["cases"][name]
-        ax.step(t[k], c["z_s"][k], where="post", color=_CTRL_COLOR[name], label=f"{_CTRL_LABEL[name]} (200 Hz loop)")
+        ax.step(t[k], c["z_s"][k], where="post", color=CONTROLLER_COLORS[name], label=f"{CONTROLLER_LABELS[name]} (200 Hz loop)")
         if name != "passive":
-            ax.plot(tc[kc], c["z_s_continuous"][kc], color=_CTRL_COLOR[name], ls="--", lw=1,
-                    label=f"{_CTRL_LABEL[name]}, continuous")
+            ax.plot(tc[kc], c["z_s_continuous"][kc], color=CONTROLLER_COLORS[name], ls="--", lw=1,
+                    label=f"{CONTROLLER_LABELS[name]}, continuous")
     ax.plot(tc[kc], d["z_s_lead_reaction_to_ground"][kc], color="C1", ls=":", lw=1,
             label="lead, continuous, actuator reaction to ground (diagnostic)")
     ax.axhline(1.0, color="0.5", ls=":", lw=1)
@@ -139,7 +139,6 @@ def _plot_controlled_steps(d: dict, fig) -> None:
 
 
 def compute_controlled_psd(cfg: ReproConfig) -> dict:
-    from .. import criteria, spectra
 
     env = make_paper_env(cfg, linear=True)
     res = cfg.psd_resolution_hz
@@ -190,7 +189,7 @@ def compute_controlled_psd(cfg: ReproConfig) -> dict:
             ratios[f"{lo:g}-{hi:g}_hz"] = float(sim[k].sum() / pred[k].sum())
         out["cases"][name].update({
             "env_band_power_over_analytic": ratios,
-            "env_saturated_fraction": _saturated_steps(rec) / acc.size,
+            "env_saturated_fraction": count_saturated_steps(rec) / acc.size,
             "env_wk_rms_m_s2": float(criteria.weighted_rms(acc, 1.0 / cfg.control_dt_s, kind="wk", skip_s=2.0)),
             "env_termination": rec["termination"],
         })
@@ -230,16 +229,16 @@ def _summary_controlled_psd(d: dict) -> dict:
 
 def _rows_controlled_psd(d: dict) -> list:
     c = d["cases"]
-    met = ", ".join(_fmt_hz(c[k]["met_up_to_hz"]) for k in CONTROLLED)
+    met = ", ".join(format_hz(c[k]["met_up_to_hz"]) for k in CONTROLLED)
     return [
         Row("UTACV met from 0.5 Hz up to [Hz] (passive, lead, lead + PD)",
             "\"met for the frequencies up to 4 Hz\" (Fig. 16, section 5), for the controllers", met,
             f"differs (A = {d['roughness_A_m']:g} m, V = {d['speed_m_s']:g} m/s, eq. 17 in (m/s²)²/Hz ÷ g²). Not "
             "from the units: the paper's ÷ g would make the PSD 9.81× higher (met up to "
-            + ", ".join(_fmt_hz(c[k]["met_up_to_hz_if_divided_by_g"]) for k in CONTROLLED)
+            + ", ".join(format_hz(c[k]["met_up_to_hz_if_divided_by_g"]) for k in CONTROLLED)
             + " Hz). The UTACV level is an inference (docs/reference.md §4), and the lead on z_p is worse than passive "
             "here (see the step row). Continuous loops: "
-            + ", ".join(_fmt_hz(c[k]["met_up_to_hz_continuous"]) for k in CONTROLLED) + " Hz"),
+            + ", ".join(format_hz(c[k]["met_up_to_hz_continuous"]) for k in CONTROLLED) + " Hz"),
         Row("Worst PSD / UTACV ratio over 0.5–20 Hz (passive, lead, lead + PD)",
             "\"the criterion is still exceeded\"",
             ", ".join(f"{c[k]['worst_ratio']:.0f} at {c[k]['worst_frequency_hz']:.1f} Hz" for k in CONTROLLED),
@@ -256,7 +255,7 @@ def _rows_controlled_psd(d: dict) -> list:
             "of the steps (the PD on the absolute z_s fights the long track waves): simulated / analytic power "
             + ", ".join(f"{v:.2f} at {b.replace('_hz', ' Hz')}" for b, v in c["lead_pd"]["env_band_power_over_analytic"].items())
             + " (passive: " + ", ".join(f"{v:.2f}" for v in c["passive"]["env_band_power_over_analytic"].values())
-            + "); tests/test_closed_loop_psd.py checks the unsaturated loop"),
+            + "); tests/metrics/test_closed_loop_psd.py checks the unsaturated loop"),
     ]
 
 
@@ -265,10 +264,10 @@ def _plot_controlled_psd(d: dict, fig) -> None:
     f = d["f_hz"]
     for name in CONTROLLED:
         c = d["cases"][name]
-        ax.loglog(f, c["psd_g2_per_hz"], color=_CTRL_COLOR[name],
-                  label=f"{_CTRL_LABEL[name]} (200 Hz loop; met to {_fmt_hz(c['met_up_to_hz'])} Hz)")
-        ax.loglog(f, c["psd_continuous_g2_per_hz"], color=_CTRL_COLOR[name], ls="--", lw=1,
-                  label=f"{_CTRL_LABEL[name]}, continuous" + (" (eq. 17)" if name == "passive" else ""))
+        ax.loglog(f, c["psd_g2_per_hz"], color=CONTROLLER_COLORS[name],
+                  label=f"{CONTROLLER_LABELS[name]} (200 Hz loop; met to {format_hz(c['met_up_to_hz'])} Hz)")
+        ax.loglog(f, c["psd_continuous_g2_per_hz"], color=CONTROLLER_COLORS[name], ls="--", lw=1,
+                  label=f"{CONTROLLER_LABELS[name]}, continuous" + (" (eq. 17)" if name == "passive" else ""))
     ax.loglog(d["utacv_f_hz"], d["utacv_g2_per_hz"], color="k", lw=2, label="UTACV limit")
     ax.axvspan(d["band_hz"][0], d["band_hz"][1], color="0.9", zorder=0)
     ax.set_xlim(0.1, 100)

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import physics
-from .base import FigureSpec, ReproConfig, Row, Section
-
+from hyperloop_env.model import physics
+from hyperloop_env.reproduce.base import FigureSpec, ReproConfig, Row, Section
 
 # ---------------------------------------------------------------------------
 # Section: levitation forces (eq. 1, Fig. 2-4)

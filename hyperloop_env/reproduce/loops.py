@@ -5,7 +5,7 @@ the discrete closed loop of the sampled corner (:func:`sampled_closed_loop`,
 :func:`closed_loop_track_response`), the continuous loop (:func:`continuous_closed_loop`),
 one env episode (:func:`run_env_episode`), and the helpers the controlled sections share.
 Controllers come by name from :mod:`hyperloop_env.plugins` (``baselines`` fills it), the
-linear plant from :mod:`hyperloop_env.linear`: nothing here imports the layers above.
+linear plant from :mod:`hyperloop_env.model.compensators`: nothing here imports the layers above.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import physics
-from ..params import ActuatorParams, QuarterParams
-from .base import ReproConfig
-
+from hyperloop_env.model import compensators
+from hyperloop_env.model import physics
+from hyperloop_env.model.params import ActuatorParams, QuarterParams
+from hyperloop_env.reproduce.base import ReproConfig
 
 # The paper's setting: ideal actuators (``ActuatorParams(mode="ideal")``), state
 # observations (``observe="state"``), the lead compensator of eq. 20 / Table 3 fed the
@@ -30,15 +30,15 @@ from .base import ReproConfig
 # actuator and the damper push the primary with +F and the body with −F.
 #
 # Linear analysis (Fig. 14-16) uses the discrete closed loop of the sampled corner
-# (:func:`hyperloop_env.linear.sampled_plant` + :func:`hyperloop_env.linear.close_loop`), which is
+# (:func:`hyperloop_env.model.compensators.sampled_plant` + :func:`hyperloop_env.model.compensators.close_loop`), which is
 # the loop the linear QuarterSuspension env runs; the continuous loop with the continuous
 # lead and PD (the paper's Simulink setting) is drawn alongside. Time simulations
 # (Fig. 17-21) run the controllers' ``predict`` through the gymnasium envs.
 
 #: the controllers of the controlled results, in the paper's order
 CONTROLLED = ("passive", "lead", "lead_pd")
-_CTRL_LABEL = {"passive": "passive", "lead": "lead on $z_p$ (eq. 20)", "lead_pd": "lead + PD (Tables 3, 4)"}
-_CTRL_COLOR = {"passive": "C0", "lead": "C1", "lead_pd": "C2"}
+CONTROLLER_LABELS = {"passive": "passive", "lead": "lead on $z_p$ (eq. 20)", "lead_pd": "lead + PD (Tables 3, 4)"}
+CONTROLLER_COLORS = {"passive": "C0", "lead": "C1", "lead_pd": "C2"}
 
 
 def control_actuators(cfg: ReproConfig) -> ActuatorParams:
@@ -73,7 +73,7 @@ def make_paper_controller(name: str, env):
     Built through :func:`hyperloop_env.plugins.make_controller`, which ``baselines`` fills
     (``passive``, ``lead``, ``lead_pd``, ...) when a controller is first asked for.
     """
-    from .. import plugins
+    from hyperloop_env import plugins
 
     return plugins.make_controller(name, env, **({"measurement": "z_p"} if name in ("lead", "lead_pd") else {}))
 
@@ -92,14 +92,13 @@ def sampled_closed_loop(ctrl, quarter: QuarterParams | None = None):
     """Discrete closed loop of a (possibly varied) linear corner with ``ctrl`` designed on the nominal one.
 
     Returns ``(closed_loop, plant)``; input z_t (held over the step), outputs the
-    observation block then ``[F_cmd, u_d]`` (:func:`hyperloop_env.linear.close_loop`). With
+    observation block then ``[F_cmd, u_d]`` (:func:`hyperloop_env.model.compensators.close_loop`). With
     ``quarter=None`` this is ``ctrl.closed_loop()``.
     """
-    from .. import linear
 
     spec = ctrl.spec
-    plant = linear.sampled_plant(quarter or spec.corner, spec.actuators, spec.control_dt_s, spec.observe)
-    return linear.close_loop(plant, _controller_map(ctrl)), plant
+    plant = compensators.sampled_plant(quarter or spec.corner, spec.actuators, spec.control_dt_s, spec.observe)
+    return compensators.close_loop(plant, _controller_map(ctrl)), plant
 
 
 def closed_loop_track_response(ctrl, f_hz, quarter: QuarterParams | None = None) -> np.ndarray:
@@ -148,8 +147,6 @@ def continuous_closed_loop(name: str, q: QuarterParams, actuator_reaction: str =
     """
     import control
 
-    from .. import linear
-
     lin = physics.quarter_state_space(q)
     A4, B4 = np.asarray(lin.A), np.asarray(lin.B)
     Bu = B4[:, 1:].copy()
@@ -158,8 +155,8 @@ def continuous_closed_loop(name: str, q: QuarterParams, actuator_reaction: str =
     elif actuator_reaction != "body":
         raise ValueError(f"actuator_reaction must be 'body' or 'ground', got {actuator_reaction!r}")
     zero = control.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)))
-    lead = control.ss(-linear.lead_tf()) if name in ("lead", "lead_pd") else zero
-    pd = control.ss(linear.pd_tf()) if name == "lead_pd" else zero
+    lead = control.ss(-compensators.lead_tf()) if name in ("lead", "lead_pd") else zero
+    pd = control.ss(compensators.pd_tf()) if name == "lead_pd" else zero
     K = control.append(lead, pd)  # [z_p, z_s] -> [F_a, u_d]
     Ak, Bk, Ck, Dk = (np.asarray(m, dtype=float) for m in (K.A, K.B, K.C, K.D))
     nk = Ak.shape[0]
@@ -182,7 +179,7 @@ def run_env_episode(env, policy, track_profile, seed: int = 0) -> dict:
     ``pitch_rad`` (T,), ``action`` (T, n_act), ``t_s`` (T,), ``termination``.
     """
     core = env.unwrapped.core
-    idx = np.array([[i * 6 + j for j in range(6)] for i in range(core.n_corners)])  # linear.STATE_BLOCK
+    idx = np.array([[i * 6 + j for j in range(6)] for i in range(core.n_corners)])  # compensators.STATE_BLOCK
     obs, info = env.reset(seed=seed, options=None if track_profile is None else {"track": track_profile})
     keys = ("body_acc_m_s2", "suspension_travel_m", "air_gap_m", "actuator_force_N", "damper_force_N")
     hist = {k: [] for k in keys}
@@ -211,20 +208,20 @@ def run_env_episode(env, policy, track_profile, seed: int = 0) -> dict:
     return out
 
 
-def _saturated_steps(rec: dict) -> int:
+def count_saturated_steps(rec: dict) -> int:
     """Steps where any action component was at the ±1 clip (the ideal damper's ±F_d range binds)."""
     return int(np.sum(np.any(np.abs(rec["action"]) >= 1.0 - 1e-6, axis=1)))
 
 
-def _fmt_s(x: float) -> str:
+def format_s(x: float) -> str:
     return f"{x:.2f} s" if math.isfinite(x) else "not settled in the window"
 
 
-def _fmt_hz(x: float) -> str:
+def format_hz(x: float) -> str:
     return f"{x:.2f}" if math.isfinite(x) else "< 0.5 (fails at 0.5 Hz)"
 
 
-def _dominant_mode(A_discrete, dt_s: float) -> dict:
+def find_dominant_mode(A_discrete, dt_s: float) -> dict:
     """Largest-|z| eigenvalue of a discrete loop: |z|, its frequency [Hz] and damping ratio (via s = ln z / T)."""
     ev = np.linalg.eigvals(np.asarray(A_discrete))
     z = ev[np.argmax(np.abs(ev))]
@@ -233,6 +230,6 @@ def _dominant_mode(A_discrete, dt_s: float) -> dict:
             "damping_ratio": float(-s.real / abs(s)) if abs(s) > 0 else 1.0}
 
 
-def _overshoot_pct(y, final) -> float:
+def percent_overshoot(y, final) -> float:
     """Overshoot above the steady state in % (0 for a response that never exceeds it)."""
     return float(max(0.0, 100.0 * (np.max(y) / final - 1.0)))

@@ -6,9 +6,16 @@ import dataclasses
 
 import numpy as np
 
-from .. import physics
-from .base import FigureSpec, ReproConfig, Row, Section, _fmt_complex_pairs, _pairs, _settling_time
-
+from hyperloop_env.model import physics
+from hyperloop_env.reproduce.base import (
+    FigureSpec,
+    ReproConfig,
+    Row,
+    Section,
+    complex_pairs,
+    format_complex_pairs,
+    settling_time,
+)
 
 # ---------------------------------------------------------------------------
 # Section: passive linear quarter suspension (eq. 10-12, section 2.3)
@@ -24,11 +31,11 @@ def compute_passive_linear(cfg: ReproConfig) -> dict:
     i = int(np.argmin(zeta))
     qw = dataclasses.replace(q, balance="weight")
     return {
-        "poles": _pairs(poles),
+        "poles": complex_pairs(poles),
         "damping_ratio": float(zeta[i]),
         "natural_frequency_hz": float(wn[i] / (2 * np.pi)),
-        "Gp_zeros": _pairs(G_p.zeros()),
-        "Gs_zeros": _pairs(G_s.zeros()),
+        "Gp_zeros": complex_pairs(G_p.zeros()),
+        "Gs_zeros": complex_pairs(G_s.zeros()),
         "k_m_star_N_per_m": q.magnetic_stiffness_N_per_m,
         "equilibrium_gap_m": q.equilibrium_gap_m,
         "static_load_N": q.static_load_N,
@@ -68,8 +75,8 @@ def _rows_passive_linear(d: dict) -> list:
         Row("Passive pole λ4 [rad/s]", "-1015.4", f"{p[3][0]:.4f}", "far from the axis, little influence"),
         Row("Dominant damping ratio", "0.182", f"{d['damping_ratio']:.4f}", "paper: below the 0.4-0.8 range"),
         Row("Dominant natural frequency [Hz]", "not printed", f"{d['natural_frequency_hz']:.3f}", "docs/reference.md: 3.10 Hz"),
-        Row("Zeros of G_p [rad/s]", "-19 ± 15.9j", _fmt_complex_pairs(d["Gp_zeros"], 4), "eq. 11"),
-        Row("Zero of G_s [rad/s]", "-16.1", _fmt_complex_pairs(d["Gs_zeros"], 4), "eq. 12"),
+        Row("Zeros of G_p [rad/s]", "-19 ± 15.9j", format_complex_pairs(d["Gp_zeros"], 4), "eq. 11"),
+        Row("Zero of G_s [rad/s]", "-16.1", format_complex_pairs(d["Gs_zeros"], 4), "eq. 12"),
         Row("DC gain of G_p, G_s", "1 (implied)", f"{d['dc_gain_Gp']:.6f}, {d['dc_gain_Gs']:.6f}", ""),
         Row("Magnetic stiffness k_m* [N/m]", "7.405e5 (Table 2)", f"{d['k_m_star_N_per_m']:.4e}",
             "balance='table2': h0 chosen so that eq. 9 gives Table 2's k_m*"),
@@ -101,7 +108,7 @@ def compute_step_responses(cfg: ReproConfig) -> dict:
         "overshoot_pct_secondary": float(100 * (z_s.max() - 1.0)),
         "peak_time_s_primary": float(t[np.argmax(z_p)]),
         "peak_time_s_secondary": float(t[np.argmax(z_s)]),
-        "settling_time_s_secondary": _settling_time(t, z_s),
+        "settling_time_s_secondary": settling_time(t, z_s),
     }
 
 

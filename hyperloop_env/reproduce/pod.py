@@ -10,19 +10,18 @@ import math
 
 import numpy as np
 
-from .. import physics, track
-from .base import FigureSpec, ReproConfig, Row, Section, simulate_pod
-from .loops import (
-    _CTRL_COLOR,
-    _CTRL_LABEL,
+from hyperloop_env.model import physics, track
+from hyperloop_env.reproduce.base import FigureSpec, ReproConfig, Row, Section, simulate_pod
+from hyperloop_env.reproduce.loops import (
     CONTROLLED,
-    _fmt_s,
-    _saturated_steps,
+    CONTROLLER_COLORS,
+    CONTROLLER_LABELS,
+    count_saturated_steps,
+    format_s,
     make_paper_controller,
     make_paper_env,
     run_env_episode,
 )
-
 
 # ---------------------------------------------------------------------------
 # Section: passive 5 mm bump, 3-DOF pod (Fig. 20)
@@ -130,7 +129,7 @@ def compute_controlled_pod_bump(cfg: ReproConfig) -> dict:
                     "pitch_settling_s": settle,
                     "peak_heave_m": float(np.abs(rec["z_s"].mean(axis=1)).max()),
                     "peak_body_acc_m_s2": float(np.abs(rec["body_acc_m_s2"]).max()),
-                    "saturated_steps": _saturated_steps(rec)})
+                    "saturated_steps": count_saturated_steps(rec)})
         out["cases"][name] = rec
     return out
 
@@ -159,7 +158,7 @@ def _rows_controlled_pod_bump(d: dict) -> list:
             f"lead differs: its lightly damped 2.4 Hz heave mode drives the pitch mode (same frequency at "
             f"L = 2√(I/m)) through the drag moment; the lead's pitch peaks at {c['lead']['peak_pitch_time_s']:.2f} s"),
         Row("3-DOF bump: pitch settling (passive, lead, lead + PD)", "≈ 0.2 s with the controllers (Fig. 20)",
-            ", ".join(_fmt_s(c[k]["pitch_settling_s"]) for k in CONTROLLED),
+            ", ".join(format_s(c[k]["pitch_settling_s"]) for k in CONTROLLED),
             f"from the bump's arrival to |θ| < 10 % of its peak, {d['duration_s']:g} s window"),
     ]
 
@@ -168,8 +167,8 @@ def _plot_controlled_pod_bump(d: dict, fig) -> None:
     ax_z, ax_p = fig.subplots(1, 2)
     for name in CONTROLLED:
         r = d["cases"][name]
-        ax_z.plot(r["t_s"], 1e3 * r["z_s"].mean(axis=1), color=_CTRL_COLOR[name], label=_CTRL_LABEL[name])
-        ax_p.plot(r["t_s"], r["pitch_deg"], color=_CTRL_COLOR[name], label=_CTRL_LABEL[name])
+        ax_z.plot(r["t_s"], 1e3 * r["z_s"].mean(axis=1), color=CONTROLLER_COLORS[name], label=CONTROLLER_LABELS[name])
+        ax_p.plot(r["t_s"], r["pitch_deg"], color=CONTROLLER_COLORS[name], label=CONTROLLER_LABELS[name])
     for y in (0.04, -0.04):
         ax_p.axhline(y, color="0.5", ls=":", lw=1)
     for y in (0.01, -0.01):
@@ -256,11 +255,11 @@ def _plot_controlled_combined_sines(d: dict, fig) -> None:
     ax_s.plot(p["t_s"][k], p["slow_track_pitch_deg"][k], color="k", ls="--", lw=1.5, label="track slope $(z_{t,f}-z_{t,r})/L$")
     for name in CONTROLLED:
         r = d["cases"][name]
-        col = _CTRL_COLOR[name]
-        ax_p.plot(r["t_s"], r["pitch_deg"], color=col, lw=0.5, alpha=0.8, label=_CTRL_LABEL[name])
+        col = CONTROLLER_COLORS[name]
+        ax_p.plot(r["t_s"], r["pitch_deg"], color=col, lw=0.5, alpha=0.8, label=CONTROLLER_LABELS[name])
         ax_s.plot(r["t_s"][k], r["slow_pitch_deg"][k] - r["slow_pitch_offset_deg"], color=col, lw=1,
                   label=f"{name} (offset {r['slow_pitch_offset_deg']:+.4f}° removed)")
-        ax_z.plot(r["t_s"], 1e3 * r["z_s"].mean(axis=1), color=col, lw=0.6, label=_CTRL_LABEL[name])
+        ax_z.plot(r["t_s"], 1e3 * r["z_s"].mean(axis=1), color=col, lw=0.6, label=CONTROLLER_LABELS[name])
     ax_p.set_ylabel("pitch θ [deg]")
     ax_p.set_title("(a) pitch")
     ax_s.set_ylabel("1 s moving average [deg]")

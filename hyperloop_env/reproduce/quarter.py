@@ -9,18 +9,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import physics, track
-from .base import FigureSpec, ReproConfig, Row, Section, simulate_quarter
-from .loops import (
-    _CTRL_COLOR,
-    _CTRL_LABEL,
+from hyperloop_env.model import physics, track
+from hyperloop_env.reproduce.base import FigureSpec, ReproConfig, Row, Section, simulate_quarter
+from hyperloop_env.reproduce.loops import (
     CONTROLLED,
-    _saturated_steps,
+    CONTROLLER_COLORS,
+    CONTROLLER_LABELS,
+    count_saturated_steps,
     make_paper_controller,
     make_paper_env,
     run_env_episode,
 )
-
 
 # ---------------------------------------------------------------------------
 # Section: passive 5 mm bump, quarter (Fig. 17/19, passive curves)
@@ -122,7 +121,7 @@ def compute_controlled_quarter_bump(cfg: ReproConfig) -> dict:
             "peak_damper_control_N": float(np.abs(nl["damper_control_N"]).max()),
             "max_travel_m": float(np.abs(nl["suspension_travel_m"]).max()),
             "min_air_gap_m": float(nl["air_gap_m"].min()),
-            "saturated_steps": _saturated_steps(nl),
+            "saturated_steps": count_saturated_steps(nl),
             "termination": nl["termination"],
         })
         out["cases"][name] = case
@@ -166,8 +165,8 @@ def _plot_controlled_quarter_bump(d: dict, fig) -> None:
     ax_z.plot(p["t_s"], 1e3 * p["z_t"][:, 0], color="0.5", ls=":", label="track $z_t$")
     for name in CONTROLLED:
         r = d["cases"][name]["nonlinear"]
-        ax_z.plot(r["t_s"], 1e3 * r["z_s"][:, 0], color=_CTRL_COLOR[name], label=_CTRL_LABEL[name])
-        ax_a.plot(r["t_s"], r["body_acc_m_s2"][:, 0], color=_CTRL_COLOR[name], label=_CTRL_LABEL[name])
+        ax_z.plot(r["t_s"], 1e3 * r["z_s"][:, 0], color=CONTROLLER_COLORS[name], label=CONTROLLER_LABELS[name])
+        ax_a.plot(r["t_s"], r["body_acc_m_s2"][:, 0], color=CONTROLLER_COLORS[name], label=CONTROLLER_LABELS[name])
     ax_z.set_ylabel("secondary displacement $z_s$ [mm]")
     ax_z.set_title("(a) body displacement")
     ax_a.set_ylabel("body acceleration (mean per 5 ms step) [m/s²]")
@@ -184,9 +183,9 @@ def _plot_controlled_nonlinear_vs_linear(d: dict, fig) -> None:
     axes = fig.subplots(1, 3, sharey=True)
     for ax, name, panel in zip(axes, CONTROLLED, "abc"):
         c = d["cases"][name]
-        ax.plot(c["nonlinear"]["t_s"], 1e3 * c["nonlinear"]["z_s"][:, 0], color=_CTRL_COLOR[name], label="nonlinear")
+        ax.plot(c["nonlinear"]["t_s"], 1e3 * c["nonlinear"]["z_s"][:, 0], color=CONTROLLER_COLORS[name], label="nonlinear")
         ax.plot(c["linear"]["t_s"], 1e3 * c["linear"]["z_s"][:, 0], color="k", ls="--", lw=1, label="linear (eq. 9)")
-        ax.set_title(f"({panel}) {_CTRL_LABEL[name]}: {100 * c['nonlinear_vs_linear_rel_diff']:+.1f} % peak")
+        ax.set_title(f"({panel}) {CONTROLLER_LABELS[name]}: {100 * c['nonlinear_vs_linear_rel_diff']:+.1f} % peak")
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -263,10 +262,10 @@ def _plot_controlled_white_noise(d: dict, fig) -> None:
     ax_z.plot(p["t_s"], 1e3 * p["z_t"][:, 0], color="0.7", lw=0.8, label="track $z_t$")
     for name in CONTROLLED:
         r = d["cases"][name]
-        col = _CTRL_COLOR[name]
-        ax_z.plot(r["t_s"], 1e3 * r["z_s"][:, 0], color=col, lw=1, label=_CTRL_LABEL[name])
-        ax_a.plot(r["t_s"], r["body_acc_m_s2"][:, 0], color=col, lw=0.8, label=_CTRL_LABEL[name])
-        ax_x.plot(r["t_s"], 1e3 * r["suspension_travel_m"][:, 0], color=col, lw=0.8, label=_CTRL_LABEL[name])
+        col = CONTROLLER_COLORS[name]
+        ax_z.plot(r["t_s"], 1e3 * r["z_s"][:, 0], color=col, lw=1, label=CONTROLLER_LABELS[name])
+        ax_a.plot(r["t_s"], r["body_acc_m_s2"][:, 0], color=col, lw=0.8, label=CONTROLLER_LABELS[name])
+        ax_x.plot(r["t_s"], 1e3 * r["suspension_travel_m"][:, 0], color=col, lw=0.8, label=CONTROLLER_LABELS[name])
         if name != "passive":
             ax_f.plot(r["t_s"], 1e-3 * r["actuator_force_N"][:, 0], color=col, lw=0.8, label=f"{name}: actuator $F_a$")
         if name == "lead_pd":

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
-from .base import Section
-from .controlled import SECTION_CONTROLLED_PSD, SECTION_CONTROLLED_STEPS
-from .levitation import SECTION_LEVITATION
-from .passive import SECTION_PASSIVE_LINEAR, SECTION_PASSIVE_STEPS
-from .pod import SECTION_CONTROLLED_COMBINED_SINES, SECTION_CONTROLLED_POD_BUMP, SECTION_POD_BUMP
-from .quarter import SECTION_CONTROLLED_QUARTER_BUMP, SECTION_CONTROLLED_WHITE_NOISE, SECTION_QUARTER_BUMP
-from .uncertainty import SECTION_CONTROLLED_UNCERTAINTY, SECTION_UNCERTAINTY
+from hyperloop_env.reproduce.base import Section
+from hyperloop_env.reproduce.controlled import SECTION_CONTROLLED_PSD, SECTION_CONTROLLED_STEPS
+from hyperloop_env.reproduce.levitation import SECTION_LEVITATION
+from hyperloop_env.reproduce.passive import SECTION_PASSIVE_LINEAR, SECTION_PASSIVE_STEPS
+from hyperloop_env.reproduce.pod import (
+    SECTION_CONTROLLED_COMBINED_SINES,
+    SECTION_CONTROLLED_POD_BUMP,
+    SECTION_POD_BUMP,
+)
+from hyperloop_env.reproduce.quarter import (
+    SECTION_CONTROLLED_QUARTER_BUMP,
+    SECTION_CONTROLLED_WHITE_NOISE,
+    SECTION_QUARTER_BUMP,
+)
+from hyperloop_env.reproduce.uncertainty import SECTION_CONTROLLED_UNCERTAINTY, SECTION_UNCERTAINTY
 
 __all__ = ["SECTIONS", "CONTROLLED_SECTIONS"]
 

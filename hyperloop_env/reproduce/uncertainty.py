@@ -8,9 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import physics
-from .base import FigureSpec, ReproConfig, Row, Section, _settling_time
-from .loops import _CTRL_LABEL, _fmt_s, _overshoot_pct, make_paper_controller, make_paper_env, sampled_closed_loop
+from hyperloop_env.model import physics
+from hyperloop_env.reproduce.base import FigureSpec, ReproConfig, Row, Section, settling_time
+from hyperloop_env.reproduce.loops import (
+    CONTROLLER_LABELS,
+    format_s,
+    make_paper_controller,
+    make_paper_env,
+    percent_overshoot,
+    sampled_closed_loop,
+)
 
 
 def _corner_factors(spread: float) -> list:
@@ -40,7 +47,7 @@ def compute_uncertainty(cfg: ReproConfig) -> dict:
             "max_real_pole": float(poles.real.max()),
             "stable": bool(poles.real.max() < 0),
             "overshoot_pct": float(100 * (z_s.max() - 1.0)),
-            "settling_time_s": _settling_time(t, z_s),
+            "settling_time_s": settling_time(t, z_s),
             "z_s": z_s,
         })
     return {"t_s": t, "spread": s, "cases": cases}
@@ -110,7 +117,7 @@ def compute_controlled_uncertainty(cfg: ReproConfig) -> dict:
             final = float(np.real(control.dcgain(cl[i_zs, 0])))
             cases.append({"m_p_factor": fp, "m_s_factor": fs, "Lambda_L_factor": fl,
                           "max_abs_eigenvalue": float(ev), "stable": bool(ev < 1.0),
-                          "overshoot_pct": _overshoot_pct(z_s, final), "settling_time_s": _settling_time(t, z_s, final),
+                          "overshoot_pct": percent_overshoot(z_s, final), "settling_time_s": settling_time(t, z_s, final),
                           "z_s": z_s})
         out["controllers"][name] = cases
     return out
@@ -137,12 +144,12 @@ def _rows_controlled_uncertainty(d: dict) -> list:
         os_ = [c["overshoot_pct"] for c in cases]
         ts = [c["settling_time_s"] for c in cases]
         rows.append(Row(
-            f"±{100 * d['spread']:.0f} % on m_p, m_s, Λ_L with {_CTRL_LABEL[name].split(' (')[0]} "
+            f"±{100 * d['spread']:.0f} % on m_p, m_s, Λ_L with {CONTROLLER_LABELS[name].split(' (')[0]} "
             f"({len(cases) - 1} corners + nominal)",
             "\"no negative influence on the control performance\" (Fig. 15)",
             f"all stable: {all(c['stable'] for c in cases)}; max |z| = {max(c['max_abs_eigenvalue'] for c in cases):.4f}; "
             f"overshoot {min(os_):.1f} – {max(os_):.1f} %",
-            f"2 % settling {_fmt_s(min(ts))} – {_fmt_s(max(ts))} (10 s window); controller designed on the "
+            f"2 % settling {format_s(min(ts))} – {format_s(max(ts))} (10 s window); controller designed on the "
             "nominal model"))
     return rows
 
@@ -157,7 +164,7 @@ def _plot_controlled_uncertainty(d: dict, fig) -> None:
             ax.plot(t[k], c["z_s"][k], lw=1, alpha=0.85, label=lab)
         ax.plot(t[k], cases[0]["z_s"][k], color="k", lw=2, label="nominal")
         ax.axhline(1.0, color="0.5", ls=":", lw=1)
-        ax.set_title(f"({panel}) {_CTRL_LABEL[name]}")
+        ax.set_title(f"({panel}) {CONTROLLER_LABELS[name]}")
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("$z_s$ per unit track step [m/m]")

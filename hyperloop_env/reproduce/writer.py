@@ -12,33 +12,16 @@ import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
-
-from ..outdir import OutputDir
 from typing import Sequence
 
 import numpy as np
 
-from .base import PAPER, ReproConfig, Section
-from .sections import SECTIONS
+from hyperloop_env.reproduce.base import PAPER, ReproConfig, Section
+from hyperloop_env.reproduce.sections import SECTIONS
+from hyperloop_env.utils.io import jsonable
+from hyperloop_env.utils.outdir import OutputDir
 
 __all__ = ["Report", "build_report", "write_report"]
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer, int)):
-        return int(obj)
-    if isinstance(obj, (np.floating, float)):
-        x = float(obj)
-        return x if math.isfinite(x) else None
-    return obj
 
 
 @dataclass
@@ -73,7 +56,7 @@ class Report:
             "versions": _versions(),
             "compute_s": self.compute_s,
         }
-        return _jsonable({**self.summary, "meta": meta})
+        return jsonable({**self.summary, "meta": meta})
 
 
 def _versions() -> dict:
@@ -160,9 +143,9 @@ def _readme(report: Report, figures: list) -> str:
 def write_report(report: Report, out_dir, dpi: int = 120, overwrite: bool = False) -> Path:
     """Write paper.json, the figures and README.md to ``out_dir``, whole or not at all.
 
-    ``out_dir`` is a path (see :mod:`hyperloop_env.outdir`: new, empty, or a reproduction
+    ``out_dir`` is a path (see :mod:`hyperloop_env.utils.outdir`: new, empty, or a reproduction
     written there before; nothing else in it is touched) or an
-    :class:`~hyperloop_env.outdir.OutputDir` the caller holds.
+    :class:`~hyperloop_env.utils.outdir.OutputDir` the caller holds.
     """
     if isinstance(out_dir, OutputDir):
         return _write(report, out_dir, dpi)

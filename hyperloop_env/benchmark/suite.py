@@ -2,11 +2,11 @@
 
 ``python -m hyperloop_env.benchmark --suite standard [--model PATH.zip ...] [--backend local]``
 evaluates every controller (and model) in every condition of the suite, scores each
-episode against the suite's zero (passive) and its references (:mod:`hyperloop_env.scores`)
-and writes a leaderboard (:mod:`hyperloop_env.leaderboard`): ``leaderboard.md``,
+episode against the suite's zero (passive) and its references (:mod:`hyperloop_env.metrics.scores`)
+and writes a leaderboard (:mod:`hyperloop_env.benchmark.leaderboard`): ``leaderboard.md``,
 ``leaderboard.json``, ``metrics.csv`` and figures, beside a per-condition ``report.md``.
 
-The file (``hyperloop_env/suites/standard.yaml`` is the model for one)::
+The file (``hyperloop_env/benchmark/suites/standard.yaml`` is the model for one)::
 
     name: standard
     env_id: hyperloop_env/HyperloopPod-v1
@@ -40,7 +40,18 @@ import math
 import os
 from pathlib import Path
 
-from . import POD_ID
+from hyperloop_env import POD_ID
+from hyperloop_env.benchmark import leaderboard
+from hyperloop_env.benchmark.engine import (
+    BACKENDS,
+    ModelSpec,
+    load_model_policy,
+    map_pairs,
+    observation_label,
+    progress_bar,
+)
+from hyperloop_env.metrics import scores
+from hyperloop_env.utils.outdir import OutputDir
 
 __all__ = ["Condition", "Suite", "SuiteError", "load_suite", "suite_names", "SUITES_DIR"]
 
@@ -303,7 +314,7 @@ def load_suite(name_or_path: str | os.PathLike, check_envs: bool = True) -> Suit
 
 def check_controllers(suite: Suite, names) -> list[str]:
     """The controllers to evaluate: ``names`` plus the suite's zero and references (which the scores need)."""
-    from . import plugins
+    from hyperloop_env import plugins
 
     out = list(dict.fromkeys([suite.zero, *suite.references, *names]))
     for n in out:
@@ -319,8 +330,6 @@ def inspect_model(suite: Suite, model_path: str, options: dict | None = None) ->
     conditions. Raises the loader's FileNotFoundError / ValueError for a model that cannot be used.
     """
     import warnings
-
-    from .benchmark import load_model_policy, observation_label
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the caller summarises the reasons once per model
@@ -342,13 +351,9 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
     ``models``: ``{row name: path of a model zip}``, loaded per condition with that condition's
     env arguments (in the worker on the parallel backends); ``model_facts``: their :func:`inspect_model`
     results when the caller has them (else computed here). ``out_dir``: where the leaderboard
-    goes (checked before any work; see :mod:`hyperloop_env.outdir`). Returns the leaderboard dict.
+    goes (checked before any work; see :mod:`hyperloop_env.utils.outdir`). Returns the leaderboard dict.
     """
     import time
-
-    from . import leaderboard, scores
-    from .benchmark import BACKENDS, ModelSpec, _progress, map_pairs
-    from .outdir import OutputDir
 
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
@@ -376,7 +381,7 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
     with contextlib.ExitStack() as stack:
         if od is not None and not isinstance(out_dir, OutputDir):
             stack.enter_context(od)  # the lock, held while the suite runs
-        bar = _progress(len(args), progress)
+        bar = progress_bar(len(args), progress)
         t0 = time.perf_counter()
         results = map_pairs(args, backend, address, max_workers, bar)
         elapsed = time.perf_counter() - t0

@@ -1,10 +1,10 @@
 """Benchmark report: the finding and the Markdown from evaluator results.
 
-The metrics come from :mod:`hyperloop_env.evaluation`; this module picks, compares and
+The metrics come from :mod:`hyperloop_env.metrics.evaluation`; this module picks, compares and
 rounds them (pure functions: :func:`format_ci`, :func:`compute_finding`,
 :func:`finding_lines`, :func:`summary_table_lines`, :func:`metrics_table_lines`,
 :func:`best_reference`, :func:`seed_sentence`) and writes them out. The figures are drawn by
-:mod:`hyperloop_env.report_figures` (the ``plot_*`` functions, which compute nothing that is
+:mod:`hyperloop_env.benchmark.figures` (the ``plot_*`` functions, which compute nothing that is
 not also available without matplotlib, and their axis helpers :func:`psd_ylim`,
 :func:`episode_limits`, :func:`controller_colors`, :func:`read_evaluations`); their names stay
 importable from here (``report.plot_learning_curve``, ``report._plt``, ...).
@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import criteria  # noqa: F401  (``report.criteria``: the UTACV curve the PSD figures draw)
+from hyperloop_env.metrics import criteria  # noqa: F401  (``report.criteria``: the UTACV curve the PSD figures draw)
+from hyperloop_env.metrics.evaluation import EVAL_SEED_BASE
 
 #: the band over which the evaluator compares the PSD with the UTACV curve (``episode_metrics``' ``band_hz``)
 ASSESSMENT_BAND_HZ = (0.5, 20.0)
@@ -92,12 +93,12 @@ def _num(x) -> float:
     return math.nan if x is None else float(x)
 
 
-def _fmt(entry, key, scale=1.0):
+def format_entry(entry, key, scale=1.0):
     v = entry[key]
     return format_ci(_num(v["mean"]) * scale, _num(v["ci95"]) * scale)
 
 
-def _ended(entry) -> int:
+def episodes_ended_early(entry) -> int:
     return int(entry.get("terminations", entry.get("contacts", 0)))
 
 
@@ -229,15 +230,15 @@ def compute_finding(summary: dict, meta: dict, reference: str | None, metrics=No
         e = summary[name][sc]["wk_rms_m_s2"]
         ref_e = summary.get(reference, {}).get(sc) if reference else None
         entries = {c: summary[c][sc] for c in ctrls if sc in summary.get(c, {})}
-        lower = tuple(c for c, x in entries.items() if _ended(x) and x["wk_rms_m_s2"]["mean"] < wk)
+        lower = tuple(c for c, x in entries.items() if episodes_ended_early(x) and x["wk_rms_m_s2"]["mean"] < wk)
         half = _num(e["ci95"]) if math.isfinite(_num(e["ci95"])) else 0.0
-        within = tuple(c for c, x in entries.items() if c != name and not _ended(x) and not x.get("contacts")
+        within = tuple(c for c, x in entries.items() if c != name and not episodes_ended_early(x) and not x.get("contacts")
                        and half > NEGLIGIBLE_CI * abs(wk) and x["wk_rms_m_s2"]["mean"] <= wk + half)
         per_sc.append(ScenarioFinding(
             sc, name, (_num(e["mean"]), _num(e["ci95"])), reference,
             (_num(ref_e["wk_rms_m_s2"]["mean"]), _num(ref_e["wk_rms_m_s2"]["ci95"])) if ref_e else None,
             relative_to_reference(summary, name, sc, reference), lower, within,
-            bool(ref_e and _ended(ref_e)), evaluated, meta.get("observations", {}).get(name)))
+            bool(ref_e and episodes_ended_early(ref_e)), evaluated, meta.get("observations", {}).get(name)))
     reasons: dict[tuple[str, str], dict[str, int]] = {}
     for m in metrics or ():
         if m.termination not in (None, "time_limit"):
@@ -248,7 +249,7 @@ def compute_finding(summary: dict, meta: dict, reference: str | None, metrics=No
             e = summary.get(c, {}).get(sc)
             if e is None:
                 continue
-            n_end = _ended(e)
+            n_end = episodes_ended_early(e)
             if n_end:
                 why = reasons.get((c, sc))
                 text = (", ".join(f"{k} {v}" if len(why) > 1 else k for k, v in sorted(why.items())) if why
@@ -395,7 +396,7 @@ def summary_table_lines(summary: dict, meta: dict, reference: str | None) -> lis
             e = summary.get(ctrl, {}).get(sc)
             if e is None:
                 continue
-            wk = _fmt(e, "wk_rms_m_s2")
+            wk = format_entry(e, "wk_rms_m_s2")
             is_best = best is not None and best[0] == ctrl
             if is_best:
                 wk = f"**{wk}**"
@@ -406,8 +407,8 @@ def summary_table_lines(summary: dict, meta: dict, reference: str | None) -> lis
                 m = e["wk_rms_m_s2"]["mean"]
                 rel = (f"{m / best[1]:.2f}×" if best is not None and math.isfinite(m) and best[1] > 0 else "n/a")
             name = f"**{ctrl}**" if is_best else ctrl
-            lines.append(f"| {sc} | {name} | {wk} | {rel} | {_ended(e)}/{e['n_seeds']} | "
-                         f"{_fmt(e, 'actuator_saturation_fraction', 100.0)} |")
+            lines.append(f"| {sc} | {name} | {wk} | {rel} | {episodes_ended_early(e)}/{e['n_seeds']} | "
+                         f"{format_entry(e, 'actuator_saturation_fraction', 100.0)} |")
     return lines
 
 
@@ -425,8 +426,8 @@ def metrics_table_lines(summary: dict, meta: dict, scenario: str, reference: str
             continue
         wk = e["wk_rms_m_s2"]["mean"]
         head = f"{wk / best[1]:.2f}" if best is not None and math.isfinite(wk) and best[1] > 0 else "n/a"
-        row = (f"| {ctrl} | {observations.get(ctrl, '?')} | {_ended(e)}/{e['n_seeds']} | {head} | "
-               + " | ".join(_fmt(e, k, s) for k, _, s in TABLE_COLUMNS) + " |")
+        row = (f"| {ctrl} | {observations.get(ctrl, '?')} | {episodes_ended_early(e)}/{e['n_seeds']} | {head} | "
+               + " | ".join(format_entry(e, k, s) for k, _, s in TABLE_COLUMNS) + " |")
         for key, _ in deltas:
             d = e.get(f"vs_{reference}", {}).get(key)
             row += (f" {100 * d['relative_difference']:+.1f} % |" if d else " — |")
@@ -439,9 +440,8 @@ def seed_sentence(meta: dict) -> str:
 
     ``meta["seeds_disjoint_from_training"]`` (True/False, set by a caller that knows the
     training seeds) decides; otherwise the seeds are compared with the project's split
-    (training below :data:`~hyperloop_env.evaluation.EVAL_SEED_BASE`, evaluation from it).
+    (training below :data:`~hyperloop_env.metrics.evaluation.EVAL_SEED_BASE`, evaluation from it).
     """
-    from .evaluation import EVAL_SEED_BASE
 
     known = meta.get("seeds_disjoint_from_training")
     if known is True:
@@ -549,54 +549,3 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
     lines.append("Files: `metrics.csv` (one row per controller × scenario × seed, units in the column names), "
                  "`metrics.json` (the same rows plus this summary).")
     path.write_text("\n".join(lines) + "\n")
-
-
-def write_report(out_dir, result: dict, metrics, records, curve=None) -> dict:
-    """Draw every figure into ``out_dir/figures`` and write ``out_dir/report.md``; returns the figures' paths.
-
-    ``result``: the benchmark's dict (``meta``, ``summary``); ``metrics`` and ``records``: the
-    evaluator's per-episode metrics and records (the first seed's record of each pair suffices).
-    """
-    from .report_figures import (episode_limits, plot_headline, plot_psds, plot_seed_spread,
-                                 plot_time_responses)
-
-    d = Path(out_dir)
-    (d / "figures").mkdir(exist_ok=True)
-    meta, summary = result["meta"], result["summary"]
-    ref, ctrls = meta.get("reference"), meta["controllers"]
-    limits = episode_limits(meta.get("env_kwargs"))
-    figs: dict = {"headline": "figures/headline_wk.png"}
-    plot_headline(summary, meta, d / figs["headline"], ref)
-    for sc in meta["scenarios"]:
-        p1, p2 = f"figures/psd_{sc}.png", f"figures/time_{sc}.png"
-        plot_psds(metrics, sc, d / p1, curve, reference=ref, controllers=ctrls)
-        plot_time_responses(records, sc, d / p2, limits, reference=ref, controllers=ctrls)
-        figs[sc] = {"PSD vs UTACV": p1, "time response": p2}
-    figs["spread"] = "figures/seed_spread.png"
-    plot_seed_spread(metrics, d / figs["spread"], reference=ref, controllers=ctrls)
-    write_markdown(d / "report.md", summary, meta, figs, ref, metrics)
-    return figs
-
-
-# --------------------------------------------------------------------------- the figures, re-exported
-
-#: what moved to :mod:`hyperloop_env.report_figures`, still importable from here
-_FIGURE_NAMES = frozenset({
-    "DPI", "REFERENCE_COLOR", "BEHIND_COLOR", "LIMIT_COLOR", "EpisodeLimits", "episode_limits", "_decade_below",
-    "psd_ylim", "_span_with_limits", "controller_colors", "_plt", "_RC", "_save", "_grid", "_hide_unused",
-    "plot_headline", "plot_psds", "plot_time_responses", "_mm_list", "plot_seed_spread", "EVALUATION_COLUMNS",
-    "read_evaluations", "plot_learning_curve",
-})
-
-
-def __getattr__(name: str):
-    # looked up on use, not imported at the top: report_figures imports this module's numbers
-    if name in _FIGURE_NAMES:
-        from . import report_figures
-
-        return getattr(report_figures, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | _FIGURE_NAMES)

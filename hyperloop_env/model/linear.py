@@ -1,6 +1,6 @@
 """Linear models of the quarter suspension and the pod (python-control), built from the parameters.
 
-Independent of the compiled right-hand sides of :mod:`hyperloop_env.physics` (which
+Independent of the compiled right-hand sides of :mod:`hyperloop_env.model.physics` (which
 re-exports these functions), so that linearising the nonlinear model checks something.
 """
 
@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import QuarterParams, VehicleParams
-from .physics_params import drag_force
+from hyperloop_env.model.kernel_row import drag_force
+from hyperloop_env.model.params import QuarterParams, VehicleParams
 
 
-def _quarter_matrices(q: QuarterParams, k_m: float | None = None):
+def quarter_matrices(q: QuarterParams, k_m: float | None = None):
     m_p, m_s = q.primary_mass_kg, q.secondary_mass_kg
     k_s, b_s = q.secondary_stiffness_N_per_m, q.secondary_damping_N_s_per_m
     k_m = q.magnetic_stiffness_N_per_m if k_m is None else k_m
@@ -41,7 +41,7 @@ def quarter_state_space(q: QuarterParams | None = None, k_m: float | None = None
     import control
 
     q = q or QuarterParams()
-    A, B = _quarter_matrices(q, k_m)
+    A, B = quarter_matrices(q, k_m)
     C = np.array([[1, 0, 0, 0], [0, 0, 1, 0], A[3], [-1, 0, 1, 0], [1, 0, 0, 0]], dtype=float)
     D = np.zeros((5, 3))
     D[2] = B[3]

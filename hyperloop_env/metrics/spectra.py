@@ -7,7 +7,7 @@ Pure functions on arrays; no environment, no plotting.
 Track input and eq. 17 (docs/reference.md §3.2)
 ------------------------------------------
 The guideway roughness is ``Φ(Ω) = A/Ω²`` per rad/m in space
-(:func:`hyperloop_env.track.roughness_psd`). Seen at speed V it is the temporal
+(:func:`hyperloop_env.model.track.roughness_psd`). Seen at speed V it is the temporal
 per-Hz PSD ``G_z(f) = 2π Φ(2πf/V)/V`` (:func:`track_displacement_psd_hz`), and
 the body acceleration PSD is ``|H(j2πf)|² G_z(f)`` for the LTI map H from track
 displacement to body acceleration (:func:`analytic_acceleration_psd`). With
@@ -25,8 +25,8 @@ import numpy as np
 import scipy.integrate
 import scipy.signal
 
-from hyperloop_env.criteria import STANDARD_GRAVITY_M_S2, ComfortCurve, utacv_curve
-from hyperloop_env.track import roughness_psd
+from hyperloop_env.metrics.criteria import STANDARD_GRAVITY_M_S2, ComfortCurve, utacv_curve
+from hyperloop_env.model.track import roughness_psd
 
 __all__ = [
     "UNITS_SI",
@@ -200,7 +200,7 @@ def utacv_assessment(psd_g2: Psd, curve: ComfortCurve | None = None, band: tuple
         PSD with ``units == UNITS_G2`` and ``psd`` of shape (F,); convert with
         :func:`to_g2_per_hz` first.
     curve : ComfortCurve, optional
-        Default :func:`hyperloop_env.criteria.utacv_curve`.
+        Default :func:`hyperloop_env.metrics.criteria.utacv_curve`.
     band : (float, float)
         Frequency band [Hz], inside the curve's tabulated range.
     """
@@ -234,7 +234,7 @@ def track_displacement_psd_hz(f_hz, roughness_A_m: float = 1e-6, speed_m_s: floa
     """Temporal one-sided track displacement PSD per Hz [m²/Hz] at speed V.
 
     ``G(f) = 2π Φ(2πf/V) / V`` with Φ the spatial PSD per rad/m from
-    :func:`hyperloop_env.track.roughness_psd`. For the default ``form="eq17"``,
+    :func:`hyperloop_env.model.track.roughness_psd`. For the default ``form="eq17"``,
     ``Φ = A/Ω²`` and ``G(f) = A V / (2π f²)``; ``form="eq16"`` reads the paper's
     eq. 16 literally (docs/reference.md §3.2).
 

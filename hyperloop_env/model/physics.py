@@ -8,7 +8,7 @@ reproduction and the solve_ivp reference all run the same equations.
 Why numba: one control step of the 3-DOF pod is 4 RK4 substeps = 16 evaluations
 of a 12-state right-hand side with two exponentials. In numpy that is hundreds of
 small array operations (~100 µs per step); compiled it is a few µs per pod-step
-(``python -m hyperloop_env.bench`` measures it against Pendulum-v1 and
+(``python -m hyperloop_env.speed`` measures it against Pendulum-v1 and
 CartPoleVectorEnv), which is what the speed targets need.
 
 Coordinates (all perturbations about the equilibrium, z up, metres)
@@ -28,10 +28,10 @@ Corner forces (eq. 10 with eq. 1a in place of eq. 9; docs/reference.md §3.1, §
 damper ``F_b`` (passive ``b_s (ż_s − ż_p)``); actuator ``F_a``. Primary:
 ``m_p z̈_p = F_k + F_b + F_m + F_a``; body corner receives ``−(F_k + F_b + F_a)``.
 
-The compiled code stays in this file (``hyperloop_env._kernel_cache`` watches it); the parameter
-row's layout (``P_*``), its builders and the numpy force laws are in :mod:`~hyperloop_env.physics_params`,
-the kernels' Python wrappers in :mod:`~hyperloop_env.physics_api`, the linear models in
-:mod:`~hyperloop_env.physics_linear`. Every name is re-exported here.
+The compiled code stays in this file (``hyperloop_env.model.kernel_cache`` watches it); the parameter
+row's layout (``P_*``), its builders and the numpy force laws are in :mod:`~hyperloop_env.model.kernel_row`,
+the kernels' Python wrappers in :mod:`~hyperloop_env.model.stepping`, the linear models in
+:mod:`~hyperloop_env.model.linear`. Every name is re-exported here.
 """
 
 from __future__ import annotations
@@ -76,16 +76,50 @@ def _after_fork_in_child():
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_after_fork_in_child)
 
-from .physics_linear import _quarter_matrices, pod_state_space, quarter_state_space, quarter_transfer_functions  # noqa: F401
-from .physics_params import (  # noqa: F401 - the parameter row's layout and builders, the force laws
-    N_PARAMS, P_ALPHA, P_BETA, P_BS, P_CMAX, P_CMIN, P_DRANGE, P_FMAX, P_H, P_H0, P_I, P_KLIN, P_KS, P_KV, P_L,
-    P_LD, P_LINEAR, P_LL, P_MP, P_MS, P_MTOT, P_PHYS, P_TAU, P_TAUD, P_V0, P_W,
-    _common_vector, drag_force, lift_force, magnetic_stiffness, pod_param_vector, quarter_param_vector,
+from hyperloop_env.model.kernel_row import (
+    N_PARAMS,
+    P_ALPHA,
+    P_BETA,
+    P_BS,
+    P_CMAX,
+    P_CMIN,
+    P_DRANGE,
+    P_FMAX,
+    P_H,
+    P_H0,
+    P_I,
+    P_KLIN,
+    P_KS,
+    P_KV,
+    P_L,
+    P_LD,
+    P_LINEAR,
+    P_LL,
+    P_MP,
+    P_MS,
+    P_MTOT,
+    P_PHYS,
+    P_TAU,
+    P_TAUD,
+    P_V0,
+    P_W,
+    common_param_vector,
+    drag_force,
+    lift_force,
+    magnetic_stiffness,
+    pod_param_vector,
+    quarter_param_vector,
+)
+from hyperloop_env.model.linear import (
+    pod_state_space,
+    quarter_matrices,
+    quarter_state_space,
+    quarter_transfer_functions,
 )
 
 __all__ = [
     "lift_force", "drag_force", "magnetic_stiffness", "quarter_param_vector", "pod_param_vector",
-    "quarter_derivative", "pod_derivative", "quarter_step", "pod_step", "quarter_state_space",
+    "quarter_state_space",
     "quarter_transfer_functions", "pod_state_space", "QUARTER_STATE", "POD_STATE", "CORNER_SIGNALS",
     "VEHICLE_SIGNALS",
 ]
@@ -121,7 +155,13 @@ def n_signals(n_corners: int) -> int:
 
 # ---------------------------------------------------------------------------
 # Compiled right-hand sides (one copy of the equations)
-from .track import FEATURE_BUMP, FEATURE_NONE, FEATURE_STEP, grid_elevation_at, track_elevation_at  # noqa: E402
+from hyperloop_env.model.track import (
+    FEATURE_BUMP,
+    FEATURE_NONE,
+    FEATURE_STEP,
+    grid_elevation_at,
+    track_elevation_at,
+)
 
 #: the integrator reads a track discontinuity this far inside the interval it integrates [m]
 #: (at 150 m/s, 67 ns; a crossing time estimated from the surge speed errs far less at the
@@ -129,7 +169,7 @@ from .track import FEATURE_BUMP, FEATURE_NONE, FEATURE_STEP, grid_elevation_at, 
 EDGE_EPS_M = 1e-5
 #: after an edge, the rest of the control step is integrated with substeps this many times shorter: a step
 #: excites the primary's fast mode (−1015 s⁻¹, hλ ≈ 1.3 at the default substep), whose RK4 error at the
-#: default substep was 0.23 % of the body acceleration peak on step_1mm (tests/test_v1.py: target 0.2 %)
+#: default substep was 0.23 % of the body acceleration peak on step_1mm (tests/envs/test_env_dynamics.py: target 0.2 %)
 EDGE_REFINE = 4
 
 
@@ -242,8 +282,8 @@ def _rk4_12(y, h, k1, k2, k3, k4):
 def _make_models(track_elevation_at, exact_edges):
     """The right-hand sides and steppers, compiled for one track lookup.
 
-    Built twice: with :func:`~hyperloop_env.track.track_elevation_at` (grid plus analytic
-    features) and with :func:`~hyperloop_env.track.grid_elevation_at` (grid only), which
+    Built twice: with :func:`~hyperloop_env.model.track.track_elevation_at` (grid plus analytic
+    features) and with :func:`~hyperloop_env.model.track.grid_elevation_at` (grid only), which
     the steppers use when a track has no features (roughness, white noise). The mere
     presence of the feature code (a branch with ``sin`` calls) in the RK4 loop cost
     about half of a pod-step, even when never taken (2.2 -> 0.95 µs serial, side by side).
@@ -252,7 +292,7 @@ def _make_models(track_elevation_at, exact_edges):
     Not cached on disk (``cache=False``): numba keys a closure's cache entry on the
     pickled closure cells, and a dispatcher pickles with a per-process UUID, so these
     entries never matched in a new process and each process added files to
-    ``__pycache__``. The module-level callers (``_pod_advance``, the task steps) are
+    ``__pycache__``. The module-level callers (``pod_advance``, the task steps) are
     cached with these bodies compiled into them.
     """
 
@@ -271,7 +311,7 @@ def _make_models(track_elevation_at, exact_edges):
 
 
     @numba.njit(fastmath=_FM)
-    def _quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
+    def quarter_rhs(y, x_pos, V, F_cmd, u_d, p, grid, x0, dx, feats, dy, f):
         """Array form of :func:`_quarter_rhs_s` (for solve_ivp): dy, and f = [., ., F_damper, drag, gap]."""
         d, z_t, gap, Fd, drag = _quarter_rhs_s((y[0], y[1], y[2], y[3], y[4]), x_pos, V, F_cmd, u_d, p, grid, x0, dx,
                                                feats)
@@ -286,7 +326,7 @@ def _make_models(track_elevation_at, exact_edges):
         """Right-hand side of eq. 13 for one pod; ``y`` a 12-tuple, ``e0 = exp(−α h0)``.
 
         ``xoff`` shifts where the track is read (the integrator reads a track
-        discontinuity from inside the interval it integrates, see ``_pod_advance``).
+        discontinuity from inside the interval it integrates, see ``pod_advance``).
 
         Returns ``(dy, P, drag, gap_f, gap_r, F_damper_f, F_damper_r)``.
         """
@@ -331,7 +371,7 @@ def _make_models(track_elevation_at, exact_edges):
 
 
     @numba.njit(fastmath=_FM)
-    def _pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
+    def pod_rhs(y, Vref, dVref, F_cmd0, F_cmd1, u_d0, u_d1, p, grid, x0, dx, feats, dy, f0, f1):
         """Array form of :func:`_pod_rhs_s` (for solve_ivp and linearisation): dy, and per corner
         f = [F on primary, F on body, F_damper, drag, gap] (the first two of them not filled)."""
         yt = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11])
@@ -368,7 +408,7 @@ def _make_models(track_elevation_at, exact_edges):
 
 
     @numba.njit(fastmath=_FM)
-    def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
+    def quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
         """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold).
 
         The state lives in registers during the step (see :func:`_corner_s`). On a track
@@ -455,7 +495,7 @@ def _make_models(track_elevation_at, exact_edges):
 
 
     @numba.njit(fastmath=_FM)
-    def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
+    def pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
         """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold on the commands).
 
         ``action = [actuator_front, damper_front, actuator_rear, damper_rear]`` in [-1, 1].
@@ -495,7 +535,7 @@ def _make_models(track_elevation_at, exact_edges):
                     dist = min(_edge_distance(s[0] + L2, feats), _edge_distance(s[0] - L2, feats))
                     if V > 0.0 and dist < hh * V:
                         hh = dist / V  # to the first edge under either corner (V changes little in hh)
-                        hmax = h / EDGE_REFINE  # see _quarter_advance
+                        hmax = h / EDGE_REFINE  # see quarter_advance
                     ah = ah_h if hh == h else _lag_factor(hh, taud)
                     s, ud0, ud1 = _pod_rk4(s, Vref, dVref, F0, F1, uc0, uc1, ud0, ud1, hh, ah, p, grid, x0, dx,
                                            feats, e0, eps)
@@ -508,7 +548,7 @@ def _make_models(track_elevation_at, exact_edges):
         d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(s, Vref, dVref, F0, F1, ud0, ud1, p, grid, x0, dx, feats, e0)
         for j in range(12):
             y[j] = s[j]
-        if dt > 0.0:  # mean accelerations over the control step (see _quarter_advance)
+        if dt > 0.0:  # mean accelerations over the control step (see quarter_advance)
             a_c = (y[3] - v_c0) / dt
             a_w = (y[5] - w0) / dt
             a_pf = (y[7] - vpf0) / dt
@@ -544,18 +584,18 @@ def _make_models(track_elevation_at, exact_edges):
         sig[o + 6] = P
         return Vref
 
-    return _quarter_rhs_s, _quarter_rhs, _pod_rhs_s, _pod_rhs, _quarter_advance, _pod_advance
+    return _quarter_rhs_s, quarter_rhs, _pod_rhs_s, pod_rhs, quarter_advance, pod_advance
 
 
 _FULL = _make_models(track_elevation_at, True)
 _GRID = _make_models(grid_elevation_at, False)
-_quarter_rhs_s, _quarter_rhs, _pod_rhs_s, _pod_rhs = _FULL[:4]
+_quarter_rhs_s, quarter_rhs, _pod_rhs_s, pod_rhs = _FULL[:4]
 _FULL_QA, _FULL_PA = _FULL[4:]
 _GRID_QA, _GRID_PA = _GRID[4:]
 
 
 @numba.njit(cache=True)
-def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
+def quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig):
     """One control step of one quarter suspension (RK4, ``nsub`` substeps, zero-order hold); see ``_make_models``."""
     if feats[0] == FEATURE_NONE:
         return _GRID_QA(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsub, sig)
@@ -563,7 +603,7 @@ def _quarter_advance(y, x_pos, V, a_act, a_damp, p, grid, x0, dx, feats, dt, nsu
 
 
 @numba.njit(cache=True)
-def _pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
+def pod_advance(y, Vref, dVref, action, p, grid, x0, dx, feats, dt, nsub, sig):
     """One control step of one pod (RK4, ``nsub`` substeps, zero-order hold); see ``_make_models``.
 
     ``action = [actuator_front, damper_front, actuator_rear, damper_rear]`` in [-1, 1].
@@ -578,14 +618,14 @@ def _make_batch(parallel: bool):
 
     def quarter_batch(states, positions, speeds, actions, params, grids, x0s, dxs, feats, dt, nsub, signals):
         for b in rng_(states.shape[0]):
-            positions[b] = _quarter_advance(
+            positions[b] = quarter_advance(
                 states[b], positions[b], speeds[b], actions[b, 0], actions[b, 1], params[b],
                 grids[b], x0s[b], dxs[b], feats[b], dt, nsub, signals[b],
             )
 
     def pod_batch(states, vrefs, dvrefs, actions, params, grids, x0s, dxs, feats, dt, nsub, signals):
         for b in rng_(states.shape[0]):
-            _pod_advance(states[b], vrefs[b], dvrefs[b], actions[b], params[b], grids[b], x0s[b], dxs[b], feats[b],
+            pod_advance(states[b], vrefs[b], dvrefs[b], actions[b], params[b], grids[b], x0s[b], dxs[b], feats[b],
                          dt, nsub, signals[b])
 
     return quarter_batch, pod_batch
@@ -597,9 +637,3 @@ pod_step_serial = numba.njit(cache=True)(_pb)
 _qb, _pb = _make_batch(True)
 quarter_step_parallel = numba.njit(cache=True, parallel=True)(_qb)
 pod_step_parallel = numba.njit(cache=True, parallel=True)(_pb)
-
-
-# The Python wrappers of the kernels, re-exported (last: they import the kernels above)
-from .physics_api import (  # noqa: E402, F401
-    _as_batch, _check_finite, _track_arrays, pod_derivative, pod_step, quarter_derivative, quarter_step,
-)

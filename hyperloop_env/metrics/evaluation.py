@@ -13,7 +13,7 @@ Metric conventions
   raw signal; ISO 2631-1 Wk- and ISO 2631-4 / EN 12299 Wb-weighted RMS (filtered from
   rest over the whole episode; the comfort class is ISO 2631-1's, from Wk); Sperling Wz
   from the Welch PSD.
-* EN 12299 continuous comfort C_Cz (:func:`hyperloop_env.criteria.continuous_comfort`):
+* EN 12299 continuous comfort C_Cz (:func:`hyperloop_env.metrics.criteria.continuous_comfort`):
   the Wb-weighted RMS over a moving 5 s window, corners pooled like the RMS; the metric
   is its maximum over the episode. A 5 s episode (the default) has one window, so it
   equals the Wb RMS; a shorter one has none (NaN).
@@ -21,7 +21,7 @@ Metric conventions
   over the episode and the number of steps with cost > 0. An env that provides no cost
   gives NaN for both, not 0: absent is not the same as safe.
 * PSD: Welch, Hann window, 50 % overlap, 4 s segments clipped to the episode
-  (:func:`hyperloop_env.spectra.welch_psd`), averaged over the corners, in g²/Hz;
+  (:func:`hyperloop_env.metrics.spectra.welch_psd`), averaged over the corners, in g²/Hz;
   compared with the UTACV curve over 0.5–20 Hz (worst ratio, and the highest
   frequency up to which the curve holds).
 * Mean actuator power: the mean of |F_a (ż_p − ż_s)| (what the actuator must supply
@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from . import criteria, spectra, stats
+from hyperloop_env.metrics import criteria, spectra, stats
 
 __all__ = ["parse_seed_spec", "EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize",
            "actuator_saturation_fraction", "damper_hf_power_share", "actuator_command_bias", "EVAL_SEED_BASE"]

@@ -2,14 +2,27 @@
 
 :func:`quarter_step` and :func:`pod_step` check and pack their arguments (states,
 commands, parameter rows, tracks) and run the batched compiled steppers of
-:mod:`hyperloop_env.physics`; :func:`quarter_derivative` and :func:`pod_derivative`
-evaluate one right-hand side (for ``solve_ivp`` and linearisation). Re-exported by
-:mod:`hyperloop_env.physics`, the place to import them from.
+:mod:`hyperloop_env.model.physics`; :func:`quarter_derivative` and :func:`pod_derivative`
+evaluate one right-hand side (for ``solve_ivp`` and linearisation).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+# PARALLEL_OK is read from the physics module at each call: a process forked after GNU OpenMP started clears it.
+from hyperloop_env.model import physics as _physics
+from hyperloop_env.model.physics import (
+    N_PARAMS,
+    n_signals,
+    pod_rhs,
+    pod_step_parallel,
+    pod_step_serial,
+    quarter_rhs,
+    quarter_step_parallel,
+    quarter_step_serial,
+)
+
 
 def _as_batch(a, ndim, name, dtype=np.float64):
     arr = np.ascontiguousarray(a, dtype=dtype)
@@ -113,7 +126,7 @@ def quarter_derivative(state, position_m, speed_m_s, actuator_force_N, damper_co
     y = np.ascontiguousarray(state, dtype=float)
     dy = np.empty(5)
     f = np.empty(5)
-    _quarter_rhs(y, float(position_m), float(speed_m_s), float(actuator_force_N), float(damper_command_N),
+    quarter_rhs(y, float(position_m), float(speed_m_s), float(actuator_force_N), float(damper_command_N),
                  np.asarray(params, float), track.grid, float(track.x0_m), float(track.dx_m), track.features.ravel(), dy, f)
     return dy
 
@@ -124,23 +137,7 @@ def pod_derivative(state, vref_m_s, dvref_m_s2, actuator_forces_N, damper_comman
     dy = np.empty(12)
     f0 = np.empty(5)
     f1 = np.empty(5)
-    _pod_rhs(y, float(vref_m_s), float(dvref_m_s2), float(actuator_forces_N[0]), float(actuator_forces_N[1]),
+    pod_rhs(y, float(vref_m_s), float(dvref_m_s2), float(actuator_forces_N[0]), float(actuator_forces_N[1]),
              float(damper_commands_N[0]), float(damper_commands_N[1]), np.asarray(params, float),
              track.grid, float(track.x0_m), float(track.dx_m), track.features.ravel(), dy, f0, f1)
     return dy
-
-
-# Imported last: hyperloop_env.physics imports this module at its end (to re-export it), so when this
-# module is imported first its functions must be defined before physics runs. PARALLEL_OK is read from
-# the module at each call: a process forked after GNU OpenMP started clears it.
-from . import physics as _physics  # noqa: E402
-from .physics import (  # noqa: E402
-    N_PARAMS,
-    _pod_rhs,
-    _quarter_rhs,
-    n_signals,
-    pod_step_parallel,
-    pod_step_serial,
-    quarter_step_parallel,
-    quarter_step_serial,
-)

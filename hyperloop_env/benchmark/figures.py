@@ -1,4 +1,4 @@
-"""Benchmark report figures: matplotlib renderings of what :mod:`hyperloop_env.report` computes.
+"""Benchmark report figures: matplotlib renderings of what :mod:`hyperloop_env.benchmark.report` computes.
 
 The ``plot_*`` functions draw the evaluator's results and compute nothing that is not also
 available without matplotlib: :func:`plot_headline` (Wk RMS per controller and scenario),
@@ -7,7 +7,7 @@ episode-end limits), :func:`plot_seed_spread` and :func:`plot_learning_curve` (f
 evaluations.csv). Their pure helpers (:func:`psd_ylim`, :func:`episode_limits`,
 :func:`controller_colors`, :func:`read_evaluations`) live here too. matplotlib is imported on
 first use (:func:`_plt`), so importing this module needs no matplotlib. Every name is also
-importable from :mod:`hyperloop_env.report`.
+importable from :mod:`hyperloop_env.benchmark.report`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import criteria
-from .report import ASSESSMENT_BAND_HZ, _ended, best_reference, format_relative, mean_psds, relative_to_reference
+from hyperloop_env.benchmark.report import (
+    ASSESSMENT_BAND_HZ,
+    best_reference,
+    episodes_ended_early,
+    format_relative,
+    mean_psds,
+    relative_to_reference,
+)
+from hyperloop_env.envs.config import EnvConfig
+from hyperloop_env.envs.limits import max_gap_m
+from hyperloop_env.metrics import criteria
+from hyperloop_env.model.params import QuarterParams
+from hyperloop_env.utils.plotting import pyplot
 
 DPI = 150
 REFERENCE_COLOR = "0.35"  # the reference's own colour
@@ -46,9 +57,6 @@ def episode_limits(env_kwargs: dict | None = None) -> EpisodeLimits:
     ``h0 + 2 ln(10)/α`` (:func:`hyperloop_env.envs.limits.max_gap_m`) of the corner in
     ``quarter`` or ``vehicle`` (when given as parameter objects), else of the default corner.
     """
-    from .envs.config import EnvConfig
-    from .envs.limits import max_gap_m
-    from .params import QuarterParams
 
     kw = dict(env_kwargs or {})
     corner = kw.get("quarter")
@@ -119,15 +127,6 @@ def controller_colors(controllers, reference: str | None = None) -> dict[str, st
 # --------------------------------------------------------------------------- figures
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 _RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fontsize": 8, "xtick.labelsize": 8,
        "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
        "axes.spines.right": False}
@@ -135,7 +134,7 @@ _RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fon
 
 def _save(fig, path):
     fig.savefig(path, dpi=DPI, bbox_inches="tight")
-    _plt().close(fig)
+    pyplot().close(fig)
 
 
 def _grid(n: int, ncols: int):
@@ -162,7 +161,7 @@ def plot_headline(summary: dict, meta: dict, path, reference: str | None = None)
     best); hatched bars ended some episodes early. A panel's axis turns logarithmic when
     its values differ by more than 30x.
     """
-    plt = _plt()
+    plt = pyplot()
     ctrls, scenarios = meta["controllers"], meta["scenarios"]
     colors = controller_colors(ctrls, reference)
     nrows, ncols = _grid(len(scenarios), 3)
@@ -190,8 +189,8 @@ def plot_headline(summary: dict, meta: dict, path, reference: str | None = None)
                     note = format_relative(relative_to_reference(summary, c, sc, reference))
                 else:
                     note = f"{m / best[1]:.2f}× best" if best and best[1] > 0 and math.isfinite(m) else ""
-                if _ended(e):
-                    note += f", ended early {_ended(e)}/{e['n_seeds']}"
+                if episodes_ended_early(e):
+                    note += f", ended early {episodes_ended_early(e)}/{e['n_seeds']}"
                 notes.append(note)
             means_a, halves_a = np.array(means, float), np.array(halves, float)
             finite = means_a[np.isfinite(means_a) & (means_a > 0)]
@@ -201,7 +200,7 @@ def plot_headline(summary: dict, meta: dict, path, reference: str | None = None)
                     continue
                 e = summary[c][sc]
                 ax.barh(j, means[j], xerr=halves[j], color=colors[c], height=0.65,
-                        hatch="///" if _ended(e) else None, edgecolor="k" if best and best[0] == c else "none",
+                        hatch="///" if episodes_ended_early(e) else None, edgecolor="k" if best and best[0] == c else "none",
                         linewidth=1.4, error_kw={"elinewidth": 1, "capsize": 2.5, "ecolor": "k"})
             right = np.nanmax(means_a + halves_a) if finite.size else 1.0
             for j, note in enumerate(notes):
@@ -224,7 +223,7 @@ def plot_headline(summary: dict, meta: dict, path, reference: str | None = None)
             ax.set_visible(False)
         vs = f"paired difference to {reference}" if reference else "ratio to the best"
         n_seeds = int(meta.get("seeds_per_scenario") or len(meta["seeds"]))
-        any_early = any(_ended(e) for c in ctrls for e in summary.get(c, {}).values())
+        any_early = any(episodes_ended_early(e) for c in ctrls for e in summary.get(c, {}).values())
         fig.suptitle(f"Wk-weighted RMS body acceleration (ISO 2631-1), mean ± 95 % CI over {n_seeds} "
                      f"seed{'s' if n_seeds != 1 else ''}\nlabels: {vs}; outlined: the lowest with no episode "
                      "ended early" + ("; hatched: some episodes ended early" if any_early else ""), fontsize=8.5)
@@ -239,7 +238,7 @@ def plot_psds(metrics, scenario, path, curve=None, reference: str | None = "pass
     One panel per controller (shared axes), the reference drawn thin and grey behind
     the others; the criterion's band unshaded, the rest of the axis shaded.
     """
-    plt = _plt()
+    plt = pyplot()
     curve = curve or criteria.utacv_curve()
     psds = mean_psds(metrics, scenario)
     ctrls = [c for c in (controllers or list(dict.fromkeys(m.controller for m in metrics))) if c in psds]
@@ -306,7 +305,7 @@ def plot_time_responses(records, scenario, path, limits: EpisodeLimits | None = 
     each; the episode-end limits (``limits``, default :func:`episode_limits` ``()``) as red
     dashed lines where they fall near the data, else named as off scale.
     """
-    plt = _plt()
+    plt = pyplot()
     limits = limits or episode_limits()
     first: dict[str, object] = {}
     for r in records:
@@ -380,7 +379,7 @@ def _mm_list(values) -> str:
 def plot_seed_spread(metrics, path, key="wk_rms_m_s2", label="Wk RMS body acc. [m/s²]",
                      reference: str | None = "passive", controllers=None):
     """Per-seed values of ``key`` for each controller, one panel per scenario (bar: the mean; x: ended early)."""
-    plt = _plt()
+    plt = pyplot()
     scenarios = list(dict.fromkeys(m.scenario for m in metrics))
     ctrls = list(controllers or dict.fromkeys(m.controller for m in metrics))
     colors = controller_colors(ctrls, reference if reference in ctrls else None)
@@ -451,7 +450,7 @@ def plot_learning_curve(evaluations_csv_path, out_png_path, baselines: dict[str,
     """
     from matplotlib.ticker import EngFormatter
 
-    plt = _plt()
+    plt = pyplot()
     ev = read_evaluations(evaluations_csv_path)
     x = ev["num_timesteps"]
     contact = ev["contacts"] > 0

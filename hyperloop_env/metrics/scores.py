@@ -1,7 +1,7 @@
 """Normalised scores of a suite and their aggregates (IQM, stratified bootstrap, performance profiles).
 
 Per condition ``c`` and episode ``i`` of a controller, on the Wk-weighted RMS body
-acceleration ``x`` (ISO 2631-1; :mod:`hyperloop_env.criteria`)::
+acceleration ``x`` (ISO 2631-1; :mod:`hyperloop_env.metrics.criteria`)::
 
     score = (P_c − x_i) / (P_c − B_c)
 
@@ -62,7 +62,7 @@ def _failed(m) -> bool:
 def score_table(metrics, conditions, zero: str, references, key: str = "wk_rms_m_s2") -> dict:
     """Normalised scores per controller and condition.
 
-    ``metrics``: :class:`~hyperloop_env.evaluation.EpisodeMetrics` whose ``scenario`` is the
+    ``metrics``: :class:`~hyperloop_env.metrics.evaluation.EpisodeMetrics` whose ``scenario`` is the
     condition's name. Returns ``{"conditions": {name: {"zero": P, "best_reference": name,
     "best": B, "scored": bool, "why_not": str}}, "scores": {controller: {condition: [scores in
     seed order]}}, "failures": {controller: {condition: n}}}``.

@@ -1,22 +1,22 @@
 """The parameter row of the compiled kernels, and the levitation force laws in numpy.
 
-The kernels of :mod:`hyperloop_env.physics` take the parameters of one pod as a flat
+The kernels of :mod:`hyperloop_env.model.physics` take the parameters of one pod as a flat
 float row (one row per pod, so a batch may randomise per pod); the ``P_*`` indices
 below are its layout, and :func:`quarter_param_vector` / :func:`pod_param_vector`
-build it from the dataclasses of :mod:`hyperloop_env.params`. The kernels compile the
-indices in as constants, so ``hyperloop_env._kernel_cache`` watches this file too.
+build it from the dataclasses of :mod:`hyperloop_env.model.params`. The kernels compile the
+indices in as constants, so ``hyperloop_env.model.kernel_cache`` watches this file too.
 
 Also here: the lift and drag laws (eq. 1a, 1b) and the magnetic stiffness (eq. 9) on
 numpy arrays of any shape, for use outside the kernels (which have their own scalar
-copies in :func:`hyperloop_env.physics._corner_s`). Pure Python: nothing here imports
-numba, gymnasium or :mod:`hyperloop_env.physics`, which re-exports every name.
+copies in :func:`hyperloop_env.model.physics._corner_s`). Pure Python: nothing here imports
+numba, gymnasium or :mod:`hyperloop_env.model.physics`, which re-exports every name.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .params import ActuatorParams, QuarterParams, VehicleParams
+from hyperloop_env.model.params import ActuatorParams, QuarterParams, VehicleParams
 
 # Parameter vector layout (one row per pod, so a batch may randomise per pod)
 P_MP, P_MS, P_KS, P_BS, P_LL, P_LD, P_ALPHA, P_BETA = 0, 1, 2, 3, 4, 5, 6, 7
@@ -54,7 +54,7 @@ def magnetic_stiffness(gap_m, lev, speed_m_s=None):
 # Parameter vectors
 
 
-def _common_vector(q: QuarterParams, act: ActuatorParams, linear: bool) -> np.ndarray:
+def common_param_vector(q: QuarterParams, act: ActuatorParams, linear: bool) -> np.ndarray:
     act.check_passive_inside(q.secondary_damping_N_s_per_m)
     p = np.zeros(N_PARAMS)
     lev = q.levitation
@@ -85,7 +85,7 @@ def quarter_param_vector(q: QuarterParams | None = None, act: ActuatorParams | N
     """Flat parameter row of one quarter suspension for the compiled kernels."""
     q = q or QuarterParams()
     act = act or ActuatorParams()
-    p = _common_vector(q, act, linear)
+    p = common_param_vector(q, act, linear)
     p[P_MTOT] = q.primary_mass_kg + q.secondary_mass_kg
     return p
 
@@ -96,7 +96,7 @@ def pod_param_vector(v: VehicleParams | None = None, act: ActuatorParams | None 
         raise ValueError("pod_param_vector: the pod has no linear kernel; use pod_state_space for its linear model")
     v = v or VehicleParams()
     act = act or ActuatorParams()
-    p = _common_vector(v.corner_params, act, False)
+    p = common_param_vector(v.corner_params, act, False)
     p[P_MS] = v.body_mass_kg
     p[P_I] = v.pitch_inertia_kg_m2
     p[P_L] = v.spacing_m

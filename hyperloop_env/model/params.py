@@ -275,7 +275,7 @@ class ActuatorParams:
     ``λh ≈ 2.6`` (m_p −20 % with domain randomisation included); an earlier 2e5 put
     the body acceleration under a saturated damper 38 % off the converged solution.
     The env refuses a combination beyond RK4's stability limit (``SuspensionCore``),
-    and ``tests/test_envs.py`` checks 4 substeps against 32 under a stiff damper.
+    and ``tests/envs/test_envs.py`` checks 4 substeps against 32 under a stiff damper.
     """
 
     def __post_init__(self):

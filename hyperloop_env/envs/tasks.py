@@ -1,7 +1,7 @@
 """Task layer: observation, reward and termination as small pure (compiled) functions.
 
 The Env classes own the random generator, time, spaces, rendering and bookkeeping;
-the physics lives in :mod:`hyperloop_env.physics`. This module joins the two into a
+the physics lives in :mod:`hyperloop_env.model.physics`. This module joins the two into a
 fused batched "task step" so that one compiled call per control step does physics,
 observation, reward and termination for one pod or a thousand: a Python loop over
 those pieces would cost more than the physics itself.
@@ -35,11 +35,10 @@ import math
 import numba
 import numpy as np
 
-from .physics import (
+from hyperloop_env.model.physics import (
     N_CSIG,
-    N_PARAMS as N_PARAMS_,
-    P_H0,
     P_FMAX,
+    P_H0,
     P_L,
     S_ACT,
     S_BODY_ACC,
@@ -49,10 +48,11 @@ from .physics import (
     S_TRACK,
     S_TRAVEL,
     S_TRAVEL_RATE,
-    _pod_advance,
-    _quarter_advance,
+    pod_advance,
+    quarter_advance,
 )
-from .track import grid_elevation_at, track_elevation_at
+from hyperloop_env.model.physics import N_PARAMS as N_PARAMS_
+from hyperloop_env.model.track import grid_elevation_at, track_elevation_at
 
 # task parameter layout
 (T_ACC_REF, T_W_EFFORT, T_W_TRAVEL, T_W_GAP, T_TRAVEL_LIMIT, T_MIN_GAP, T_USE_WK, T_STATE_OBS, T_NOISY, T_VEL_DECAY,
@@ -426,7 +426,7 @@ def _pod_row(row, lay, grid, dt, nsub):
     sig = row[G0:G0 + lay[L_NSIG]]
     vref = row[lay[L_A]]
     dvref = row[lay[L_B]]
-    _pod_advance(y, vref, dvref, act, p, grid, row[lay[L_X0]], row[lay[L_DX]], feats, dt, nsub, sig)
+    pod_advance(y, vref, dvref, act, p, grid, row[lay[L_X0]], row[lay[L_DX]], feats, dt, nsub, sig)
     if not _finite_row(y):
         _non_finite(row, lay, task, T0)
         _finish(row, lay, dt, 3.0)
@@ -451,7 +451,7 @@ def _quarter_row(row, lay, grid, dt, nsub):
     y = row[S0:S0 + lay[L_NSTATE]]
     sig = row[G0:G0 + lay[L_NSIG]]
     speed = row[lay[L_B]]
-    row[lay[L_A]] = _quarter_advance(y, row[lay[L_A]], speed, act[0], act[1], p, grid, row[lay[L_X0]],
+    row[lay[L_A]] = quarter_advance(y, row[lay[L_A]], speed, act[0], act[1], p, grid, row[lay[L_X0]],
                                      row[lay[L_DX]], feats, dt, nsub, sig)
     if not _finite_row(y):
         _non_finite(row, lay, task, T0)

@@ -5,7 +5,7 @@ imports gymnasium or touches an env, and nothing here is a controller design of 
 
 * the compensators of paper section 3: the lead of eq. 20 with Table 3's constants
   (``LEAD_*``, :func:`lead_tf`) and the PD of Table 4 (``PD_*``, :func:`pd_tf`). They
-  are the paper's published data, like Table 2's parameters in :mod:`hyperloop_env.params`;
+  are the paper's published data, like Table 2's parameters in :mod:`hyperloop_env.model.params`;
 * the plant side of a sampled-data loop: :func:`discretise`, the corner sampled at the
   control step (:func:`sampled_plant`), its discrete closed loop with a controller
   (:func:`close_loop`), and the env's own RK4 map (:func:`rk4_map`).
@@ -14,7 +14,7 @@ The reproduction (:mod:`hyperloop_env.reproduce`) analyses its loops with these,
 :mod:`baselines.design` re-exports them for the classical controllers (which add the
 LQR design and the body estimators on top).
 
-Conventions (``hyperloop_env.physics``, docs/reference.md §3.4)
+Conventions (``hyperloop_env.model.physics``, docs/reference.md §3.4)
 ----------------------------------------------------------
 Per corner, state ``x = [z_p, ż_p, z_s, ż_s]`` (perturbations about equilibrium, z up).
 Both control forces act between the primary (magnet package) and the body: the
@@ -34,8 +34,8 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from .params import ActuatorParams, QuarterParams
-from .physics import quarter_state_space
+from hyperloop_env.model.params import ActuatorParams, QuarterParams
+from hyperloop_env.model.physics import quarter_state_space
 
 __all__ = [
     "LEAD_GAIN_N_PER_M",
@@ -64,7 +64,7 @@ PD_PROPORTIONAL_N_PER_M = 510.0  # K_P
 PD_DERIVATIVE_N_S_PER_M = 7e5  # K_D
 PD_FILTER_TIME_CONSTANT_S = 0.004  # T_f
 
-#: the env's per-corner observation block, state and sensor modes (``hyperloop_env.tasks``)
+#: the env's per-corner observation block, state and sensor modes (``hyperloop_env.envs.tasks``)
 STATE_BLOCK = ("z_p", "zdot_p", "z_s", "zdot_s", "z_t", "actuator_force")
 SENSOR_BLOCK = ("air_gap_deviation", "suspension_travel", "suspension_travel_rate", "body_acceleration",
                 "primary_acceleration")
@@ -93,7 +93,7 @@ def discretise(sys, dt_s: float, method: str = "tustin") -> control.StateSpace:
     return control.c2d(control.ss(sys), dt_s, method=method)
 
 
-def _continuous_corner(q: QuarterParams, act: ActuatorParams):
+def continuous_corner(q: QuarterParams, act: ActuatorParams):
     """Continuous corner with the actuator lag as a state in physical mode.
 
     Returns (A, B) with inputs ``[z_t, F_cmd, u_d]`` and the number of mechanical states (4).
@@ -126,7 +126,7 @@ def sampled_plant(q: QuarterParams, act: ActuatorParams, dt_s: float, observe: s
     """
     if observe not in ("state", "sensors"):
         raise ValueError(f"observe must be 'state' or 'sensors', got {observe!r}")
-    Ac, Bc = _continuous_corner(q, act)
+    Ac, Bc = continuous_corner(q, act)
     nc = Ac.shape[0]
     d = control.c2d(control.ss(Ac, Bc, np.eye(nc), np.zeros((nc, 3))), dt_s, method="zoh")
     Ad, Bd = np.asarray(d.A), np.asarray(d.B)

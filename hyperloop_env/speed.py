@@ -1,4 +1,4 @@
-"""Speed and memory benchmark: ``python -m hyperloop_env.bench [--out FILE.json]``.
+"""Speed and memory benchmark: ``python -m hyperloop_env.speed [--out FILE.json]``.
 
 Everything is measured side by side in one run against Gymnasium's own envs, and
 reported as ratios (the machines are noisy; absolute figures drift):
@@ -18,7 +18,7 @@ reported as ratios (the machines are noisy; absolute figures drift):
 processes of its own running (a busy shared machine: the target is the vector env at
 >= 0.07x CartPoleVectorEnv on 2 cores with two such processes), stops them, and prints
 the quiet and loaded figures side by side, with how the vector env's kernel chose
-between its serial and parallel modes (:mod:`hyperloop_env._adaptive`).
+between its serial and parallel modes (:mod:`hyperloop_env.envs.adaptive`).
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def _gym_single(env_id, **kw):
 def bench_physics(n_envs=1024):
     import gymnasium as gym
 
-    from . import physics as ph
+    from hyperloop_env.model import physics as ph
 
     out = {}
     pend = gym.make("Pendulum-v1").unwrapped
@@ -218,9 +218,9 @@ class cpu_load:
 def bench_env_ratios(n_envs=1024, rounds=7):
     """The env ratios alone (interleaved rounds and best-of-windows), for the quiet/loaded comparison."""
     import gymnasium as gym
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
     import hyperloop_env
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
     out = {}
     pend, _ = _gym_single("Pendulum-v1")
@@ -276,7 +276,7 @@ def print_loaded(res: dict) -> None:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m hyperloop_env.bench", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m hyperloop_env.speed", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", help="write the figures as JSON here")
     ap.add_argument("--n-envs", type=int, default=1024)
     ap.add_argument("--loaded", action="store_true",

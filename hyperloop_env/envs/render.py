@@ -32,8 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import physics as ph
-from . import tasks
+from hyperloop_env.envs import tasks
+from hyperloop_env.model import physics as ph
 
 __all__ = ["render_frame", "PodRenderer", "DISPLACEMENT_SCALE"]
 

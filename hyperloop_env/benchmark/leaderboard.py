@@ -1,9 +1,9 @@
 """The suite's leaderboard: rows, the finding, ``leaderboard.md`` / ``leaderboard.json`` and figures.
 
 :func:`build` computes everything (pure: no files, no matplotlib); :func:`write` writes
-it into a staging directory (the caller's :class:`~hyperloop_env.outdir.OutputDir`), with
+it into a staging directory (the caller's :class:`~hyperloop_env.utils.outdir.OutputDir`), with
 the per-condition benchmark report (``report.md``, ``metrics.json``, ``metrics.csv``,
-``figures/``) beside it. Scores and aggregates: :mod:`hyperloop_env.scores`.
+``figures/``) beside it. Scores and aggregates: :mod:`hyperloop_env.metrics.scores`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scores as sc
+from hyperloop_env.benchmark.engine import observation_label
+from hyperloop_env.benchmark.writer import write_benchmark_files
+from hyperloop_env.metrics import scores as sc
+from hyperloop_env.metrics.evaluation import summarize
+from hyperloop_env.utils.io import jsonable
+from hyperloop_env.utils.plotting import pyplot
 
 __all__ = ["build", "write", "format_interval"]
 
@@ -43,8 +48,6 @@ def format_interval(value: float, low: float, high: float) -> str:
 
 
 def _observes(name: str, model_paths: dict, model_labels: dict) -> str:
-    from .benchmark import observation_label
-
     if name in model_paths:
         return model_labels.get(name, "its training observation") + " (learned)"
     return observation_label(name, {})
@@ -218,16 +221,14 @@ def markdown(board: dict, figures: dict) -> str:
           f"condition; an episode that ends early scores {board['score']['failure_score']:g} (the floor). "
           "Aggregates over all (condition, seed) scores with 95 % stratified-bootstrap confidence intervals "
           "(rliable; seeds resampled within each condition): interquartile mean (IQM), mean, median, optimality "
-          "gap (mean shortfall below 1). See hyperloop_env/scores.py.", "",
+          "gap (mean shortfall below 1). See hyperloop_env/metrics/scores.py.", "",
           f"Ran in {board['elapsed_s']:.0f} s on the {board['backend']} backend. Per-condition details, PSDs and "
           "time responses: [report.md](report.md).", ""]
     return "\n".join(L)
 
 
 def _plots(d: Path, board: dict) -> dict:
-    from .report import _plt
-
-    plt = _plt()
+    plt = pyplot()
     figs = {"aggregates": "figures/suite_aggregates.png", "profiles": "figures/suite_profiles.png",
             "heatmap": "figures/suite_condition_scores.png"}
     rows = [r for r in board["rows"] if r.get("iqm")]
@@ -312,8 +313,6 @@ def _plots(d: Path, board: dict) -> dict:
 
 def write(d: Path, board: dict, metrics, records) -> None:
     """Everything into the staging directory ``d``: the per-condition report, then the leaderboard."""
-    from .benchmark import _write_report
-    from .evaluation import summarize
 
     conds = [c["name"] for c in board["suite"]["conditions"]]
     zero = board["suite"]["zero"]
@@ -326,11 +325,9 @@ def write(d: Path, board: dict, metrics, records) -> None:
                        "observations": {r["controller"]: r["observes"] for r in board["rows"]}},
               "summary": summarize(metrics, reference=zero), "rows": []}
     result["rows"] = [m.row() for m in metrics]
-    _write_report(d, result, metrics, records, None)
+    write_benchmark_files(d, result, metrics, records, None)
     figs = _plots(d, board)
-    from .benchmark import _jsonable
-
-    (d / "leaderboard.json").write_text(json.dumps(_jsonable(board), indent=2))
+    (d / "leaderboard.json").write_text(json.dumps(jsonable(board), indent=2))
     (d / "leaderboard.md").write_text(markdown(board, figs))
     with open(d / "scores.csv", "w", newline="") as f:
         w = csv.writer(f)

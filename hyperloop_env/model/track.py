@@ -30,9 +30,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from . import _kernel_cache
+from hyperloop_env.model import kernel_cache
 
-_kernel_cache.check()  # before any kernel runs: drop cache entries compiled from older sources
+kernel_cache.check()  # before any kernel runs: drop cache entries compiled from older sources
 
 __all__ = [
     "TrackProfile",

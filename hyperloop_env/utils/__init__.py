@@ -1,0 +1,1 @@
+"""Small public helpers the other layers share: safe output directories, JSON, figures."""
