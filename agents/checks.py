@@ -1,7 +1,7 @@
 """The value checks of the hyperparameters: one per key (:data:`CHECKS`), SB3's arguments included.
 
 Each check returns the value (normalised: YAML reads "3e-4" and "1e5" as strings) or
-raises :class:`_Bad` with the accepted range; :func:`agents.config.validate_hyperparams`
+raises :class:`BadValue` with the accepted range; :func:`agents.config.validate_hyperparams`
 turns that into a ``ValueError`` naming the file or flag, the key, the range and the
 value. Keys without an entry (rarely used SB3 arguments, Python classes) are checked
 by building the model on a probe env before a run starts (agents.train).
@@ -12,14 +12,20 @@ from __future__ import annotations
 
 import math
 
+from .algorithms import algo_class
+from .conditions import resolve_conditions
+from .distribution import check_weights
 
-class _Bad(Exception):
+
+class BadValue(Exception):
+    """A value a check refuses; ``expected`` says what the key accepts."""
+
     def __init__(self, expected: str):
         super().__init__(expected)
         self.expected = expected
 
 
-def _number(v):
+def as_number(v):
     """A real number from a number or a numeric string, else None."""
     if isinstance(v, bool):
         return None
@@ -40,14 +46,14 @@ def _int_check(minimum: int, maximum: int | None = None, also=()):
     def check(v, hp, algo):
         if v in also and not isinstance(v, bool):
             return v
-        n = _number(v)
+        n = as_number(v)
         if n is None or not math.isfinite(n) or float(n) != int(n):
-            raise _Bad(expected)
+            raise BadValue(expected)
         n = int(n)
         if n < minimum or (maximum is not None and n > maximum):
             if n in also:
                 return n
-            raise _Bad(expected)
+            raise BadValue(expected)
         return n
 
     return check
@@ -65,13 +71,13 @@ def _float_check(lo: float | None = None, hi: float | None = None, lo_open=False
         expected = "a finite number" + (f" {' and '.join(parts)}" if parts else "")
 
     def check(v, hp, algo):
-        n = _number(v)
+        n = as_number(v)
         if n is None or not math.isfinite(n):
-            raise _Bad(expected)
+            raise BadValue(expected)
         if lo is not None and (n <= lo if lo_open else n < lo):
-            raise _Bad(expected)
+            raise BadValue(expected)
         if hi is not None and (n >= hi if hi_open else n > hi):
-            raise _Bad(expected)
+            raise BadValue(expected)
         return float(n) if isinstance(v, str) else v
 
     return check
@@ -83,15 +89,15 @@ def _optional(check, none_text="null"):
             return None
         try:
             return check(v, hp, algo)
-        except _Bad as e:
-            raise _Bad(f"{none_text} or {e.expected}") from None
+        except BadValue as e:
+            raise BadValue(f"{none_text} or {e.expected}") from None
 
     return wrapped
 
 
 def _bool_check(v, hp, algo):
     if not isinstance(v, bool):
-        raise _Bad("true or false")
+        raise BadValue("true or false")
     return v
 
 
@@ -99,9 +105,9 @@ def _schedule_check(v, hp, algo):
     """A positive number, or 'lin_<positive number>' (linear decay to 0)."""
     expected = "a number > 0 or 'lin_<number > 0>' (linear decay to 0)"
     text = v[4:] if isinstance(v, str) and v.startswith("lin_") else v
-    n = _number(text)
+    n = as_number(text)
     if n is None or not math.isfinite(n) or n <= 0:
-        raise _Bad(expected)
+        raise BadValue(expected)
     return v if isinstance(v, str) and v.startswith("lin_") else (float(n) if isinstance(v, str) else v)
 
 
@@ -110,24 +116,24 @@ def _ent_coef_check(v, hp, algo):
         expected = "'auto', 'auto_<initial value > 0>' or a number >= 0"
         if isinstance(v, str) and (v == "auto" or v.startswith("auto_")):
             if v != "auto":
-                n = _number(v[5:])
+                n = as_number(v[5:])
                 if n is None or not math.isfinite(n) or n <= 0:
-                    raise _Bad(expected)
+                    raise BadValue(expected)
             return v
     else:
         expected = "a number >= 0"
     try:
         return _float_check(0.0)(v, hp, algo)
-    except _Bad:
-        raise _Bad(expected) from None
+    except BadValue:
+        raise BadValue(expected) from None
 
 
 def _target_entropy_check(v, hp, algo):
     if v == "auto":
         return v
-    n = _number(v)
+    n = as_number(v)
     if n is None or not math.isfinite(n):
-        raise _Bad("'auto' or a finite number")
+        raise BadValue("'auto' or a finite number")
     return float(n) if isinstance(v, str) else v
 
 
@@ -135,36 +141,34 @@ def _train_freq_check(v, hp, algo):
     expected = "an integer >= 1 (env steps) or [n >= 1, 'step' | 'episode']"
     if isinstance(v, (list, tuple)):
         if len(v) != 2 or v[1] not in ("step", "episode"):
-            raise _Bad(expected)
+            raise BadValue(expected)
         try:
             n = _int_check(1)(v[0], hp, algo)
-        except _Bad:
-            raise _Bad(expected) from None
+        except BadValue:
+            raise BadValue(expected) from None
         return [n, v[1]]
     try:
         return _int_check(1)(v, hp, algo)
-    except _Bad:
-        raise _Bad(expected) from None
+    except BadValue:
+        raise BadValue(expected) from None
 
 
 def _mapping_check(v, hp, algo):
     if v is not None and not isinstance(v, dict):
-        raise _Bad("null or a mapping")
+        raise BadValue("null or a mapping")
     return v
 
 
 def _class_check(v, hp, algo):
     if v is not None and not isinstance(v, type):
-        raise _Bad("null (a buffer class cannot be given in YAML)")
+        raise BadValue("null (a buffer class cannot be given in YAML)")
     return v
 
 
 def _policy_check(v, hp, algo):
-    from .config import algo_class
-
     aliases = sorted(getattr(algo_class(algo), "policy_aliases", {}) or {"MlpPolicy": None})
     if not isinstance(v, str) or v not in aliases:
-        raise _Bad(f"one of {', '.join(aliases)}")
+        raise BadValue(f"one of {', '.join(aliases)}")
     return v
 
 
@@ -172,10 +176,10 @@ def _seeds_check(v, hp, algo):
     expected = "a count >= 1 (that many seeds from 1_000_000) or a non-empty list of integer seeds >= 0"
     if isinstance(v, int) and not isinstance(v, bool):
         if v < 1:
-            raise _Bad(expected)
+            raise BadValue(expected)
         return v
     if not (isinstance(v, list) and v and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v)):
-        raise _Bad(expected)
+        raise BadValue(expected)
     return v
 
 
@@ -184,39 +188,37 @@ def _scenarios_check(v, hp, algo):
 
     expected = f"a non-empty list of scenario names ({', '.join(SCENARIOS)})"
     if not (isinstance(v, list) and v and all(isinstance(x, str) and x in SCENARIOS for x in v)):
-        raise _Bad(expected)
+        raise BadValue(expected)
     return v
 
 
 def _noise_type_check(v, hp, algo):
     if v not in (None, "normal", "ornstein-uhlenbeck"):
-        raise _Bad("null, 'normal' or 'ornstein-uhlenbeck'")
+        raise BadValue("null, 'normal' or 'ornstein-uhlenbeck'")
     if v is not None and algo == "ppo":
-        raise _Bad("null (action noise applies to SAC and TD3 only, not PPO)")
+        raise BadValue("null (action noise applies to SAC and TD3 only, not PPO)")
     return v
 
 
 def _env_kwargs_check(v, hp, algo):
     if not isinstance(v, dict):
-        raise _Bad("a mapping of env arguments")
+        raise BadValue("a mapping of env arguments")
     return v
 
 
 def _suite_check(v, hp, algo):
     if not isinstance(v, str) or not v:
-        raise _Bad("a suite name such as 'standard' or the path of a suite YAML file")
+        raise BadValue("a suite name such as 'standard' or the path of a suite YAML file")
     return v
 
 
 def _conditions_check(v, hp, algo):
     if v is None:
         return None
-    from .conditions import resolve_conditions
-
     try:
         return resolve_conditions(v)
     except ValueError:
-        raise _Bad("null, 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument mappings") from None
+        raise BadValue("null, 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument mappings") from None
 
 
 def _condition_weights_check(v, hp, algo):
@@ -227,34 +229,32 @@ def _condition_weights_check(v, hp, algo):
     if isinstance(v, dict):
         spec = hp.get("conditions")
         if not (isinstance(spec, str) and spec.startswith("suite:")):
-            raise _Bad("a list of numbers >= 0, one per condition (a mapping of names needs conditions: "
+            raise BadValue("a list of numbers >= 0, one per condition (a mapping of names needs conditions: "
                        "'suite:NAME')")
-        from hyperloop_env.suite import load_suite
+        from hyperloop_env.benchmark.suite import load_suite
 
         try:
             names = [c.name for c in load_suite(spec[len("suite:"):]).conditions]
         except ValueError:
-            raise _Bad(f"a mapping of the condition names of {spec!r} (which does not load)") from None
+            raise BadValue(f"a mapping of the condition names of {spec!r} (which does not load)") from None
         unknown = sorted(str(k) for k in v if k not in names)
         if unknown:
-            raise _Bad(f"a mapping of condition names of {spec!r} ({', '.join(names)}) to numbers; unknown: "
+            raise BadValue(f"a mapping of condition names of {spec!r} ({', '.join(names)}) to numbers; unknown: "
                        f"{', '.join(unknown)}")
         v = [v.get(n, 1.0) for n in names]
     expected = "null, a list of numbers (finite numbers >= 0, not all 0; one per condition), or a mapping " \
                "condition name -> number"
     if not isinstance(v, (list, tuple)) or not v:
-        raise _Bad(expected)
-    from .distribution import _check_weights  # the run record's own check of the numbers (the count: config)
-
-    try:
-        return _check_weights(v, len(v))
+        raise BadValue(expected)
+    try:  # the run record's own check of the numbers (the count: agents.config)
+        return check_weights(v, len(v))
     except ValueError:
-        raise _Bad(expected) from None
+        raise BadValue(expected) from None
 
 
 def _residual_base_check(v, hp, algo):
     if not isinstance(v, str) or not v:
-        raise _Bad("a controller name such as 'lead_pd'")
+        raise BadValue("a controller name such as 'lead_pd'")
     return v
 
 
@@ -265,7 +265,7 @@ def _batch_size_check(v, hp, algo):
 
 _FRACTION_OPEN_1 = _float_check(0.0, 1.0, lo_open=True)  # (0, 1]
 
-#: key -> check(value, hp, algo) -> normalised value (raises _Bad)
+#: key -> check(value, hp, algo) -> normalised value (raises BadValue)
 CHECKS = {
     # training keys
     "n_timesteps": _int_check(1),

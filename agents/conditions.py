@@ -1,7 +1,7 @@
 """Training on a mixture of conditions: a VecEnv whose groups of pods change condition every episode.
 
 The hyperparameter ``conditions`` names the training distribution: ``"suite:standard"``
-(the env arguments of every condition of that suite, :mod:`hyperloop_env.suite`: the
+(the env arguments of every condition of that suite, :mod:`hyperloop_env.benchmark.suite`: the
 suite's seeds are never used, training draws its own below 1,000,000) or a list of
 env-argument dicts, each applied over ``env_kwargs``. :func:`resolve_conditions` turns the
 former into the latter (what ``config.yml`` then records).
@@ -29,6 +29,8 @@ import copy
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from .residual import VecResidualWrapper, make_base_controller, reset_controller
+
 __all__ = ["ConditionMixVecEnv", "resolve_conditions", "TRAINING_SEED_LIMIT"]
 
 #: training episodes are seeded below this (evaluation seeds start at 1,000,000; suites use their own above)
@@ -43,7 +45,7 @@ def resolve_conditions(spec, where: str = "conditions") -> list[dict] | None:
         if not spec.startswith("suite:"):
             raise ValueError(f"{where}: expected 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument "
                              f"mappings, got {spec!r}")
-        from hyperloop_env.suite import load_suite
+        from hyperloop_env.benchmark.suite import load_suite
 
         s = load_suite(spec[len("suite:"):])
         return [copy.deepcopy(c.env_kwargs) for c in s.conditions]
@@ -69,8 +71,6 @@ class _Group:
         self.venv = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
         self.inner = self.venv
         if residual is not None:
-            from .residual import VecResidualWrapper, make_base_controller
-
             base, scale, *rest = residual
             self.venv = VecResidualWrapper(self.venv, base=base, scale=scale, penalty=rest[0] if rest else 0.0,
                                            observe_base=bool(rest[1]) if len(rest) > 1 else False)
@@ -89,9 +89,7 @@ class _Group:
             self._twin_start = np.ones(self.twin.num_envs, dtype=bool)
             self._twin_rew = np.zeros(self.twin.num_envs, dtype=np.float32)
             self._steps = 0
-            from .residual import _reset_controller
-
-            _reset_controller(self.twin_base)
+            reset_controller(self.twin_base)
         return obs
 
     def step(self, actions):

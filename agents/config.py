@@ -37,7 +37,8 @@ from typing import Any
 
 import yaml
 
-from .checks import CHECKS, _Bad, _number  # per-key value checks (re-exported: CHECKS)
+from .algorithms import ALGOS, algo_class  # the algorithms (re-exported)
+from .checks import CHECKS, BadValue, as_number  # per-key value checks (re-exported: CHECKS)
 
 __all__ = [
     "ALGOS",
@@ -46,6 +47,7 @@ __all__ = [
     "HYPERPARAMS_DIR",
     "algo_class",
     "accepted_keys",
+    "constructor_args",
     "load_hyperparams",
     "load_yaml",
     "validate_hyperparams",
@@ -57,8 +59,6 @@ __all__ = [
     "load_user_entry",
     "CHECKS",
 ]
-
-ALGOS = ("sac", "ppo", "td3")
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
@@ -100,21 +100,12 @@ TRAINING_KEYS: dict[str, Any] = {
 RESERVED_ARGS = ("self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model",
                  "action_noise")
 
-#: training seeds stay below this; evaluation seeds start here (hyperloop_env.evaluation.EVAL_SEED_BASE)
+#: training seeds stay below this; evaluation seeds start here (hyperloop_env.metrics.evaluation.EVAL_SEED_BASE)
 EVAL_SEED_BASE = 1_000_000
 
 
-def algo_class(algo: str):
-    """The Stable-Baselines3 class of ``algo`` ("sac", "ppo" or "td3")."""
-    from stable_baselines3 import PPO, SAC, TD3
-
-    classes = {"sac": SAC, "ppo": PPO, "td3": TD3}
-    if algo not in classes:
-        raise ValueError(f"unknown algorithm {algo!r}; choose one of {', '.join(ALGOS)}")
-    return classes[algo]
-
-
-def _constructor_args(algo: str) -> set[str]:
+def constructor_args(algo: str) -> set[str]:
+    """The keyword arguments of ``algo``'s constructor that a config may set (all but :data:`RESERVED_ARGS`)."""
     params = inspect.signature(algo_class(algo).__init__).parameters
     return {name for name, p in params.items()
             if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)} - set(RESERVED_ARGS)
@@ -122,7 +113,7 @@ def _constructor_args(algo: str) -> set[str]:
 
 def accepted_keys(algo: str) -> set[str]:
     """Every key a config for ``algo`` may hold."""
-    return set(TRAINING_KEYS) | _constructor_args(algo)
+    return set(TRAINING_KEYS) | constructor_args(algo)
 
 
 def load_yaml(path: str | Path) -> dict:
@@ -273,14 +264,14 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
         _fail(sources, bad[0],
               f"unknown {algo} hyperparameter(s) {bad}{' (' + hint + ')' if hint else ''}; accepted: training keys "
               f"{sorted(TRAINING_KEYS)} and "
-              f"{algo_class(algo).__name__} arguments {sorted(_constructor_args(algo))}")
+              f"{algo_class(algo).__name__} arguments {sorted(constructor_args(algo))}")
     hp = {**copy.deepcopy(TRAINING_KEYS), **copy.deepcopy(hp)}
     for key, check in CHECKS.items():
         if key not in hp:
             continue
         try:
             hp[key] = check(hp[key], hp, algo)
-        except _Bad as e:
+        except BadValue as e:
             _fail(sources, key, f"{key}: expected {e.expected}, got {hp[key]!r}")
     try:
         normalize_kwargs(hp)  # parses (raises on a bad value)
@@ -342,7 +333,7 @@ def _check_policy_kwargs(pk: dict, algo: str):
             raise ValueError(f"policy_kwargs: activation_fn: expected a torch module class such as nn.ReLU or "
                              f"nn.Tanh, got {v!r}")
     if "log_std_init" in pk:
-        n = _number(pk["log_std_init"])
+        n = as_number(pk["log_std_init"])
         if n is None or not math.isfinite(n):
             raise ValueError(f"policy_kwargs: log_std_init: expected a finite number, got {pk['log_std_init']!r}")
 
@@ -393,11 +384,11 @@ def normalize_kwargs(hp: dict) -> dict | None:
             if key in kw and not isinstance(kw[key], bool):
                 raise ValueError(f"normalize: {key}: expected true or false, got {kw[key]!r}")
         for key in ("clip_obs", "clip_reward", "epsilon"):
-            n = _number(kw.get(key, 1.0))
+            n = as_number(kw.get(key, 1.0))
             if n is None or not math.isfinite(n) or n <= 0 or isinstance(kw.get(key), str):
                 raise ValueError(f"normalize: {key}: expected a number > 0, got {kw[key]!r}")
         if "gamma" in kw:
-            n = _number(kw["gamma"])
+            n = as_number(kw["gamma"])
             if n is None or isinstance(kw["gamma"], str) or not 0 < n <= 1:
                 raise ValueError(f"normalize: gamma: expected a number in (0, 1], got {kw['gamma']!r}")
     elif v is not True:
@@ -427,7 +418,7 @@ def _schedule(value, key):
 
 def algo_kwargs(algo: str, hp: dict, n_actions: int | None = None) -> dict:
     """Constructor keyword arguments for ``algo_class(algo)`` from validated hyperparameters."""
-    ctor = _constructor_args(algo)
+    ctor = constructor_args(algo)
     kw = {k: copy.deepcopy(v) for k, v in hp.items() if k in ctor and k not in TRAINING_KEYS}
     if "policy_kwargs" in kw:
         kw["policy_kwargs"] = parse_policy_kwargs(kw["policy_kwargs"])

@@ -41,7 +41,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 
 __all__ = ["RETIRED_IDS", "OBSERVATION_FIELDS", "IGNORED_FIELDS", "REWARD_FIELDS", "resolved_env_config", "training_distribution",
-           "unknown_distribution", "check_distribution", "out_of_distribution", "describe",
+           "unknown_distribution", "check_distribution", "check_weights", "out_of_distribution", "describe",
            "warn_if_out_of_distribution"]
 
 #: env ids of earlier releases and the id that replaced each (a model trained there is evaluated on it, warned)
@@ -138,7 +138,7 @@ def _merged(defaults: dict, given, where: str) -> dict:
 
 def _param_defaults(name: str, value=None) -> dict:
     """The full field dict of parameter argument ``name`` by default (``actuators``: of the preset ``value``)."""
-    from hyperloop_env.params import ActuatorParams, QuarterParams, VehicleParams
+    from hyperloop_env.model.params import ActuatorParams, QuarterParams, VehicleParams
 
     if name == "actuators":
         mode = value if isinstance(value, str) else "physical"
@@ -213,7 +213,8 @@ def resolved_env_config(env_id: str, env_kwargs: Mapping | None = None) -> dict:
 # --------------------------------------------------------------------------- the record
 
 
-def _check_weights(weights, n: int):
+def check_weights(weights, n: int):
+    """``weights`` as a list of ``n`` floats >= 0, not all 0 (None stays None); ValueError otherwise."""
     if weights is None:
         return None
     if isinstance(weights, (str, bytes, Mapping)) or not isinstance(weights, Sequence) or len(weights) != n:
@@ -262,7 +263,7 @@ def training_distribution(env_id: str, hp: Mapping) -> dict:
             except ValueError as e:
                 raise ValueError(f"conditions[{i}]: {e}") from None
     out = {"env_id": current, "conditions": resolved,
-           "weights": _check_weights(hp.get("condition_weights"), len(resolved))}
+           "weights": check_weights(hp.get("condition_weights"), len(resolved))}
     if current != env_id:
         out["retired_env_id"] = env_id
     return out
@@ -285,7 +286,7 @@ def check_distribution(distribution) -> dict:
     conditions = distribution.get("conditions")
     if not isinstance(conditions, list) or not conditions or not all(isinstance(c, Mapping) for c in conditions):
         raise ValueError(f"expected {what}: conditions must be a non-empty list of dicts, got {conditions!r}")
-    _check_weights(distribution.get("weights"), len(conditions))
+    check_weights(distribution.get("weights"), len(conditions))
     return dict(distribution)
 
 

@@ -22,6 +22,8 @@ import sys
 
 import numpy as np
 
+from .policy import load_policy
+
 LQ_ENV_ID = "hyperloop_env/QuarterSuspension-v1"
 #: ideal actuators, and effort and damper weights of 10 (instead of 0.01 and 0) so that the
 #: optimal LQR never reaches the action bounds (largest command 0.85 over 10 seeds). With the
@@ -38,15 +40,14 @@ def run(model_path: str | None, seeds: int = 10, scenario: str = "roughness") ->
 
     import hyperloop_env  # noqa: F401
     from baselines import make_controller
-    from hyperloop_env import evaluation, stats
+    from hyperloop_env.metrics import evaluation
+    from hyperloop_env.metrics import stats
 
     probe = gym.make(LQ_ENV_ID, **LQ_ENV_KWARGS)
     policies = {"lqr (cost=reward, optimal)": make_controller("lqr", probe, cost="reward"),
                 "lqr (default baseline)": make_controller("lqr", probe),
                 "passive": make_controller("passive", probe)}
     if model_path:
-        from agents.policy import load_policy
-
         policies = {"sac": load_policy(model_path, env_id=LQ_ENV_ID, env_kwargs=LQ_ENV_KWARGS), **policies}
     seed_list = list(range(evaluation.EVAL_SEED_BASE, evaluation.EVAL_SEED_BASE + int(seeds)))
     out = {"env_id": LQ_ENV_ID, "env_kwargs": LQ_ENV_KWARGS, "scenario": scenario, "seeds": seed_list, "rows": {}}

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from hyperloop_env import plugins
 
+from .policy import load_policy
+
 
 def _load(path, env_id, env_kwargs, **options):
-    from .policy import load_policy
-
     return load_policy(path, env_id=env_id, env_kwargs=env_kwargs, **options)
 
 

@@ -4,7 +4,7 @@ The model was trained behind ``VecNormalize`` (over ``VecFrameStack`` when a his
 is used), so it expects stacked, normalised observations. :class:`TrainedPolicy`
 applies the frame stack and the saved observation normalisation itself, one history per env
 (reset at ``episode_start``), so the shared evaluator
-(:func:`hyperloop_env.evaluation.rollout`) can call it on the env's raw
+(:func:`hyperloop_env.metrics.evaluation.rollout`) can call it on the env's raw
 observations, single or batched, like any classical controller.
 :func:`load_policy` rebuilds the whole thing from a model zip and the files saved
 beside it (``vecnormalize.pkl``, the run's ``config.yml``), and attaches where the model
@@ -21,10 +21,16 @@ import re
 import zipfile
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
+import hyperloop_env  # registers the env ids
+
 from . import distribution as dist
+from .algorithms import algo_class
+from .config import normalize_kwargs
 from .distribution import RETIRED_IDS
+from .residual import ResidualPolicy, make_base_controller
 
 __all__ = ["ObsNormalizer", "TrainedPolicy", "load_policy", "load_model", "detect_algo", "companion_files",
            "run_dir_of", "training_distribution_of", "RETIRED_IDS"]
@@ -216,8 +222,6 @@ def detect_algo(model_path: str | Path) -> str:
 
 def load_model(model_path: str | Path, algo: str | None = None, env=None, device: str = "cpu", for_training=False):
     """Load an SB3 model zip; ``FileNotFoundError`` / ``ValueError`` with the path on failure."""
-    from .config import algo_class
-
     p = Path(model_path)
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
@@ -318,10 +322,6 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for one that
     cannot be loaded or does not fit the env.
     """
-    import gymnasium as gym
-
-    import hyperloop_env  # noqa: F401  (registers the ids)
-
     p = Path(model_path)
     if not p.is_file():
         raise FileNotFoundError(f"model file not found: {p}")
@@ -335,8 +335,6 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
     files = companion_files(p)
     normalizer = ObsNormalizer.load(files["vecnormalize"]) if files["vecnormalize"].is_file() else None
     if normalizer is None and not without_normalization:
-        from .config import normalize_kwargs
-
         config_says_none = run_hp is not None and hyperparams is None and normalize_kwargs(hp) is None
         if hyperparams is not None:
             config_says_none = normalize_kwargs(hp) is None
@@ -371,8 +369,6 @@ def load_policy(model_path: str | Path, env_id: str | None = None, env_kwargs: d
         policy = TrainedPolicy(model, normalizer, frame_stack, observe=observe, torch_threads=torch_threads,
                                training_distribution=training, model_path=str(p), env_overrides=overrides)
         if hp.get("residual"):
-            from .residual import ResidualPolicy, make_base_controller
-
             base = make_base_controller(hp.get("residual_base", "lead_pd"), probe)
             policy = ResidualPolicy(policy, base, hp.get("residual_scale", 0.5), observe_base=observe_base)
     finally:

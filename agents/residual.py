@@ -32,7 +32,9 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-__all__ = ["ResidualWrapper", "VecResidualWrapper", "ResidualPolicy", "make_base_controller"]
+from hyperloop_env import plugins
+
+__all__ = ["ResidualWrapper", "VecResidualWrapper", "ResidualPolicy", "make_base_controller", "reset_controller"]
 
 
 def make_base_controller(base, env):
@@ -42,8 +44,6 @@ def make_base_controller(base, env):
         # the controller the benchmark registers under that name (hyperloop_env.plugins): ``lqr`` and ``lqg`` are
         # the tuned ones there, as in every benchmark table (baselines.make_controller alone builds the untuned
         # class defaults, Wk 1.09 instead of 0.75 on nominal roughness)
-        from hyperloop_env import plugins
-
         try:
             entry = plugins.controller_entry(base)
         except ValueError as e:
@@ -83,7 +83,8 @@ def _base_space(space, n_act: int):
     return gym.spaces.Box(low, high, dtype=space.dtype)
 
 
-def _reset_controller(ctrl):
+def reset_controller(ctrl):
+    """Call ``ctrl.reset()`` if it has one (a filter's state back to rest)."""
     reset = getattr(ctrl, "reset", None)
     if callable(reset):
         reset()
@@ -147,7 +148,7 @@ class ResidualWrapper(_BaseOnce, gym.Wrapper):
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
-        _reset_controller(self.base)
+        reset_controller(self.base)
         return self._observe(obs, True), info
 
     def step(self, action):
@@ -194,7 +195,7 @@ class VecResidualWrapper(_BaseOnce, VecEnvWrapper):
 
     def reset(self):
         obs = self.venv.reset()
-        _reset_controller(self.base)
+        reset_controller(self.base)
         return self._observe(obs, np.ones(self.num_envs, dtype=bool))
 
     def step_async(self, actions):
@@ -267,8 +268,8 @@ class ResidualPolicy:
         return _combine(base_action, residual, self.scale), state
 
     def reset(self):
-        _reset_controller(self.base)
-        _reset_controller(self.model)
+        reset_controller(self.base)
+        reset_controller(self.model)
 
     # where the model was trained (see agents.distribution): the model's, passed through
 

@@ -3,11 +3,11 @@
 All of them implement Stable-Baselines3's ``predict(observation, state, episode_start,
 deterministic)``, so they go through the same evaluator as a trained agent
 (``stable_baselines3.common.evaluation.evaluate_policy``,
-``hyperloop_env.evaluation.rollout``). Controllers never live inside the env.
+``hyperloop_env.metrics.evaluation.rollout``). Controllers never live inside the env.
 
 >>> import gymnasium as gym, hyperloop_env
 >>> from baselines import make_controller
->>> env = gym.make("hyperloop_env/QuarterSuspension-v0", actuators="ideal")
+>>> env = gym.make("hyperloop_env/QuarterSuspension-v1", actuators="ideal")
 >>> ctrl = make_controller("lead_pd", env)
 >>> obs, _ = env.reset(seed=0)
 >>> action, _ = ctrl.predict(obs, episode_start=True)
@@ -19,6 +19,7 @@ for the linear design (discretisation, sampled plant, closed loops, LQR),
 benchmark's ``lqr`` and ``lqg`` use).
 """
 
+from . import tuning  # noqa: F401 - registers the tuned lqr and lqg (make_controller(..., tuned=True))
 from .controllers import (
     CONTROLLERS,
     Controller,

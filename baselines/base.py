@@ -1,9 +1,11 @@
-"""The controllers' base: what they read from an env (:class:`EnvSpec`, :func:`env_spec`), the
-SB3 ``predict`` protocol (:class:`Controller`), the zero action and the per-corner LTI filter
-(:class:`LinearController`), and the option checks the controllers share.
+"""The controllers' base: what they read from an env, SB3's ``predict`` protocol, the helpers they share.
+
+:class:`EnvSpec` and :func:`env_spec` (what a controller reads from an env), :class:`Controller`
+(the ``predict`` protocol), the zero action and the per-corner LTI filter (:class:`LinearController`),
+and the helpers the controllers share (:func:`find_core`, :func:`measurement_matrix`, the option checks).
 
 See :mod:`baselines.controllers` for the controllers and :func:`~baselines.controllers.make_controller`
-(which re-exports every name here).
+(which re-exports the controller classes and :func:`env_spec` from here).
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ import math
 import control
 import numpy as np
 
-from hyperloop_env import tasks
-from hyperloop_env.params import ActuatorParams, QuarterParams, VehicleParams
+from hyperloop_env.envs import tasks
+from hyperloop_env.envs.core import SuspensionCore
+from hyperloop_env.model.params import ActuatorParams, QuarterParams, VehicleParams
 
 from . import design
 
@@ -26,6 +29,10 @@ __all__ = [
     "PassiveController",
     "LinearController",
     "DEFAULT_LEAK_RAD_S",
+    "find_core",
+    "measurement_matrix",
+    "check_method",
+    "check_positive",
 ]
 
 #: corner of the leaky integrators that turn the body accelerometer into velocity (sensor mode)
@@ -80,10 +87,8 @@ class EnvSpec:
         return np.array([[names.index(b + s) for b in block] for s in suffixes], dtype=np.int64)
 
 
-def _find_core(env, depth=0):
-    """The SuspensionCore behind a single env, a vector env or an SB3 VecEnv."""
-    from hyperloop_env.envs.core import SuspensionCore
-
+def find_core(env, depth=0):
+    """The SuspensionCore behind a single env, a vector env or an SB3 VecEnv (None if there is none)."""
     if depth > 16:
         return None
     if isinstance(env, SuspensionCore):
@@ -96,18 +101,18 @@ def _find_core(env, depth=0):
     except Exception:  # noqa: BLE001 - some VecEnvs raise on unknown attributes
         u = None
     if u is not None and u is not env:
-        core = _find_core(u, depth + 1)
+        core = find_core(u, depth + 1)
         if core is not None:
             return core
     for attr in ("venv", "env"):  # SB3 VecEnvWrapper / our SB3 adapter, gymnasium wrappers
         inner = getattr(env, attr, None)
         if inner is not None and inner is not env:
-            core = _find_core(inner, depth + 1)
+            core = find_core(inner, depth + 1)
             if core is not None:
                 return core
     envs = getattr(env, "envs", None)  # DummyVecEnv, SyncVectorEnv
     if isinstance(envs, (list, tuple)) and envs:
-        return _find_core(envs[0], depth + 1)
+        return find_core(envs[0], depth + 1)
     get_attr = getattr(env, "get_attr", None)  # SubprocVecEnv
     if callable(get_attr):
         try:
@@ -121,7 +126,7 @@ def _find_core(env, depth=0):
 
 def env_spec(env) -> EnvSpec:
     """Read an :class:`EnvSpec` from a hyperloop_env env (single, wrapped, native vector or SB3 VecEnv)."""
-    core = _find_core(env)
+    core = find_core(env)
     if core is None:
         raise ValueError(
             f"cannot find a hyperloop_env simulation core in {type(env).__name__}: pass an env made with "
@@ -321,7 +326,7 @@ class LinearController(Controller):
         return np.linalg.eigvals(np.asarray(self.closed_loop().A))
 
 
-def _pick(block, names):
+def measurement_matrix(block, names):
     """Measurement matrix selecting/combining observation-block channels: names -> rows."""
     S = np.zeros((len(names), len(block)))
     for i, expr in enumerate(names):
@@ -330,12 +335,14 @@ def _pick(block, names):
     return S
 
 
-def _check_method(cls, name, method):
+def check_method(cls, name, method):
+    """Raise ValueError unless ``method`` is one of :data:`baselines.design.DISCRETISATIONS` (option ``name``)."""
     if method not in design.DISCRETISATIONS:
         raise ValueError(f"{cls}: {name} must be one of {', '.join(design.DISCRETISATIONS)}, got {method!r}")
 
 
-def _check_positive(cls, name, value, allow_zero=False):
+def check_positive(cls, name, value, allow_zero=False):
+    """``value`` as a float if it is a finite number > 0 (>= 0 with ``allow_zero``), else ValueError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
             or not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         raise ValueError(f"{cls}: {name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import hyperloop_env
-from hyperloop_env.criteria import weighted_rms
+from hyperloop_env.metrics.criteria import weighted_rms
 
 from .controllers import make_controller
 

@@ -14,8 +14,9 @@ lqg        the LQR's gain on a steady-state Kalman filter of the sensors (:mod:`
 ========== ==============================================================================
 
 ``lqr`` and ``lqg`` are built here with the options given (the defaults otherwise, or
-``tuned=True`` for the options :mod:`baselines.tuning` holds for the env's configuration);
-the benchmark's ``lqr`` and ``lqg`` (:mod:`baselines.plugin`) are the tuned ones.
+``tuned=True`` for the options :mod:`baselines.tuning` holds for the env's configuration:
+it registers their tuned factories in :data:`TUNED_CONTROLLERS`, and ``import baselines``
+imports it); the benchmark's ``lqr`` and ``lqg`` (:mod:`baselines.plugin`) are the tuned ones.
 
 Every controller reads what it needs (spaces, control step, number of corners,
 actuator limits, observation mode, nominal parameters) from the env it is built
@@ -26,7 +27,7 @@ shape. Filters keep one state per env, reset at ``episode_start`` (and on the fi
 call, or when the batch size changes), all starting at rest: the envs start at
 equilibrium.
 
-Action scaling (``hyperloop_env.params.ActuatorParams``): per corner
+Action scaling (``hyperloop_env.model.params.ActuatorParams``): per corner
 ``[F_cmd / F_max, u_d / F_d]``, with the damper's force on the primary
 ``b_s (ż_s − ż_p) + u_d`` and its reaction on the body; the actuator's force acts
 between the same two bodies (docs/reference.md §3.4). In ``actuators="physical"`` the env
@@ -48,27 +49,25 @@ projection.
 
 from __future__ import annotations
 
-from .base import (  # noqa: F401 - the private helpers stay importable from here
+from .base import (
     DEFAULT_LEAK_RAD_S,
     Controller,
     EnvSpec,
     LinearController,
     PassiveController,
-    _check_method,
-    _check_positive,
-    _find_core,
-    _pick,
     env_spec,
 )
 from .lead import LeadController, LeadPDController
-from .lqr import DEFAULT_LQR_TRAVEL_WEIGHT, LQRController, _InternalStates, lqr_design_for, lqr_options  # noqa: F401
+from .lqr import DEFAULT_LQR_TRAVEL_WEIGHT, LQRController, lqr_design_for, lqr_options  # noqa: F401 - public
 from .skyhook import DEFAULT_GROUND_DAMPING_N_S_PER_M, DEFAULT_SKY_DAMPING_N_S_PER_M, SkyhookController
 
 __all__ = [
     "CONTROLLERS",
+    "TUNED_CONTROLLERS",
     "EnvSpec",
     "env_spec",
     "make_controller",
+    "register_tuned",
     "Controller",
     "PassiveController",
     "LinearController",
@@ -83,6 +82,7 @@ __all__ = [
 ]
 
 
+#: name -> controller class (:mod:`baselines.lqg` adds ``lqg``)
 CONTROLLERS = {
     "passive": PassiveController,
     "lead": LeadController,
@@ -90,6 +90,15 @@ CONTROLLERS = {
     "skyhook": SkyhookController,
     "lqr": LQRController,
 }
+
+#: name -> ``factory(env, **options)`` of the controllers with options tuned to the env's configuration
+#: (``make_controller(name, env, tuned=True)``); :mod:`baselines.tuning` registers ``lqr`` and ``lqg``
+TUNED_CONTROLLERS = {}
+
+
+def register_tuned(name: str, factory) -> None:
+    """Make ``make_controller(name, env, tuned=True, **options)`` return ``factory(env, **options)``."""
+    TUNED_CONTROLLERS[name] = factory
 
 
 def make_controller(name: str, env, tuned: bool = False, **options) -> Controller:
@@ -113,7 +122,7 @@ def make_controller(name: str, env, tuned: bool = False, **options) -> Controlle
     --------
     >>> import gymnasium as gym, hyperloop_env
     >>> from baselines import make_controller
-    >>> env = gym.make("hyperloop_env/HyperloopPod-v0", actuators="ideal", observe="state")
+    >>> env = gym.make("hyperloop_env/HyperloopPod-v1", actuators="ideal", observe="state")
     >>> ctrl = make_controller("lqr", env)
     >>> obs, _ = env.reset(seed=0)
     >>> action, _ = ctrl.predict(obs, episode_start=True)
@@ -126,10 +135,8 @@ def make_controller(name: str, env, tuned: bool = False, **options) -> Controlle
         accepted = ", ".join(cls.OPTION_NAMES) or "none"
         raise ValueError(f"{name}: unknown option(s) {unknown}; accepted: {accepted}")
     if tuned:
-        if name not in ("lqr", "lqg"):
-            raise ValueError(f"{name}: only lqr and lqg have tuned options (tuned=True)")
-        from .tuning import make_tuned_controller
-
-        return make_tuned_controller(name, env, **options)
+        if name not in TUNED_CONTROLLERS:
+            raise ValueError(f"{name}: only {' and '.join(TUNED_CONTROLLERS)} have tuned options (tuned=True)")
+        return TUNED_CONTROLLERS[name](env, **options)
     spec = env_spec(env)
     return cls(spec, **options)

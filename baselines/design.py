@@ -8,11 +8,11 @@ Riccati cost) on the same objects.
 The paper's compensators (the lead of eq. 20 / Table 3, the PD of Table 4) and the
 plant-side tools (:func:`discretise`, :func:`sampled_plant`, :func:`close_loop`,
 :func:`rk4_map`, :data:`STATE_BLOCK`, :data:`SENSOR_BLOCK`) live in
-:mod:`hyperloop_env.linear`, where the reproduction uses them too; this module
+:mod:`hyperloop_env.model.compensators`, where the reproduction uses them too; this module
 re-exports them, so ``baselines.design.sampled_plant`` and the others keep working.
 What is ours is here: the complementary body estimators and the LQR design.
 
-Conventions (state, force placement, timing of the sampled plant): see :mod:`hyperloop_env.linear`.
+Conventions (state, force placement, timing of the sampled plant): see :mod:`hyperloop_env.model.compensators`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ import control
 import numpy as np
 import scipy.linalg
 
-from hyperloop_env.linear import (  # noqa: F401 - re-exported (the paper's linear tools moved there)
+from hyperloop_env.metrics.criteria import weighting_sos
+from hyperloop_env.model.compensators import (
     DISCRETISATIONS,
     LEAD_GAIN_N_PER_M,
     LEAD_POLE_RAD_S,
@@ -33,16 +34,16 @@ from hyperloop_env.linear import (  # noqa: F401 - re-exported (the paper's line
     PD_PROPORTIONAL_N_PER_M,
     SENSOR_BLOCK,
     STATE_BLOCK,
-    _continuous_corner,
     close_loop,
+    continuous_corner,
     discretise,
     lead_tf,
     pd_tf,
     rk4_map,
 )
-from hyperloop_env.linear import sampled_plant as _sampled_plant
-from hyperloop_env.params import ActuatorParams, QuarterParams
-from hyperloop_env.physics import quarter_state_space
+from hyperloop_env.model.compensators import sampled_plant as _sampled_plant
+from hyperloop_env.model.params import ActuatorParams, QuarterParams
+from hyperloop_env.model.physics import quarter_state_space
 
 __all__ = [
     "LEAD_GAIN_N_PER_M",
@@ -98,7 +99,7 @@ def body_velocity_estimator(leak_rad_s: float) -> control.StateSpace:
 
 def sampled_plant(q: QuarterParams, act: ActuatorParams, dt_s: float, observe: str,
                   damper_lag: bool = False) -> control.StateSpace:
-    """The linear corner as the env samples it (:func:`hyperloop_env.linear.sampled_plant`).
+    """The linear corner as the env samples it (:func:`hyperloop_env.model.compensators.sampled_plant`).
 
     With ``damper_lag`` (and a damper lag in ``act``, physical mode) the damper's offset
     reaches the corner through its first-order lag (ActuatorParams.damper_bandwidth_hz,
@@ -111,7 +112,7 @@ def sampled_plant(q: QuarterParams, act: ActuatorParams, dt_s: float, observe: s
         return _sampled_plant(q, act, dt_s, observe)
     if observe not in ("state", "sensors"):
         raise ValueError(f"observe must be 'state' or 'sensors', got {observe!r}")
-    A5, B5 = _continuous_corner(q, act)
+    A5, B5 = continuous_corner(q, act)
     nc = A5.shape[0] + 1
     Ac = np.zeros((nc, nc))
     Ac[:-1, :-1] = A5
@@ -187,7 +188,7 @@ class LQRWeights:
     Per step ``(a_s/a_ref)² + w_x (Δ/Δ_max)² + w_h ((h−h0)/h_scale)² + w_u a_act² + w_d a_damp²``
     with ``a_s`` the body acceleration, Δ the suspension travel, h − h0 the gap
     deviation, and ``a_act``, ``a_damp`` the two actions in [-1, 1] units. The env's
-    reward (``hyperloop_env.tasks``) has the same first four terms (its effort term
+    reward (``hyperloop_env.envs.tasks``) has the same first four terms (its effort term
     is on the realised actuator force) and no damper term; ``w_d`` keeps R positive
     definite: the two forces act at the same place, so ``DᵀD`` alone is singular.
     """
@@ -298,14 +299,12 @@ def _interval_mean_weights(Ac, Bu, Cc, Dc, dt_s):
 def wk_filter(dt_s: float):
     """The evaluator's ISO 2631-1 Wk filter at the control step, as a discrete state space.
 
-    :func:`hyperloop_env.criteria.weighting_sos` (what
-    :func:`hyperloop_env.criteria.weighted_rms` runs) as a cascade of its biquads in
+    :func:`hyperloop_env.metrics.criteria.weighting_sos` (what
+    :func:`hyperloop_env.metrics.criteria.weighted_rms` runs) as a cascade of its biquads in
     transposed direct form II, the form of ``scipy.signal.sosfilt``: from rest, the
     same output. Returns ``(A (n, n), B (n,), C (n,), D float)``:
     ``w_k = A w_k−1 + B a_k``, ``y_k = C w_k−1 + D a_k``.
     """
-    from hyperloop_env.criteria import weighting_sos
-
     sos = weighting_sos("wk", 1.0 / dt_s)
     A = np.zeros((0, 0))
     B = np.zeros(0)
@@ -338,7 +337,7 @@ def corner_model(q: QuarterParams, act: ActuatorParams, damper_lag: bool = False
     velocity under the corner (positions relative to the track: a constant track offset is
     an equilibrium, ``A·[1,0,1,0]ᵀ + B_zt = 0``, so ż_t enters as ``g = −[1, 0, 1, 0, …]``).
     """
-    Ac, Bc = _continuous_corner(q, act)
+    Ac, Bc = continuous_corner(q, act)
     nc = Ac.shape[0]
     scale = np.array([act.force_limit_N, act.damper_force_range_N])
     Bu = Bc[:, 1:] * scale
@@ -401,9 +400,9 @@ def lqr_design(q: QuarterParams, act: ActuatorParams, dt_s: float, weights: LQRW
         for the held input, computed exactly (Van Loan): the sampled-data LQR of the
         continuous design. The sampled form ignores what the body does between the
         samples; in the env (200 Hz, roughness) the integral form gives about half its
-        body acceleration (see ``tests/test_baselines.py`` and the baselines report).
+        body acceleration (see ``tests/baselines/test_baselines.py`` and the baselines report).
     ``cost="reward"``
-        exactly the env's per-step cost (minus its reward, :mod:`hyperloop_env.tasks`):
+        exactly the env's per-step cost (minus its reward, :mod:`hyperloop_env.envs.tasks`):
         the body acceleration is the mean over the step, ``(ż_s,k+1 − ż_s,k)/h``, and the
         travel, the gap deviation and (physical mode) the lagged actuator force are taken
         at the end of the step, ``x_k+1 = A x_k + B u_k``; all are linear in ``(x_k, u_k)``,

@@ -9,7 +9,7 @@ import control
 import numpy as np
 
 from . import design
-from .base import DEFAULT_LEAK_RAD_S, EnvSpec, LinearController, _check_method, _check_positive, _pick
+from .base import DEFAULT_LEAK_RAD_S, EnvSpec, LinearController, check_method, check_positive, measurement_matrix
 
 __all__ = ["LeadController", "LeadPDController"]
 
@@ -52,9 +52,9 @@ class LeadController(LinearController):
                  lead_zero_rad_s=design.LEAD_ZERO_RAD_S, lead_pole_rad_s=design.LEAD_POLE_RAD_S,
                  measurement=None, discretisation="tustin", **pd):
         cls = type(self).__name__
-        kc = _check_positive(cls, "lead_gain_N_per_m", lead_gain_N_per_m)
-        a = _check_positive(cls, "lead_zero_rad_s", lead_zero_rad_s, allow_zero=True)
-        b = _check_positive(cls, "lead_pole_rad_s", lead_pole_rad_s)
+        kc = check_positive(cls, "lead_gain_N_per_m", lead_gain_N_per_m)
+        a = check_positive(cls, "lead_zero_rad_s", lead_zero_rad_s, allow_zero=True)
+        b = check_positive(cls, "lead_pole_rad_s", lead_pole_rad_s)
         if measurement is None:
             measurement = "z_p" if spec.observe == "state" else "gap"
         if measurement not in ("z_p", "gap"):
@@ -62,7 +62,7 @@ class LeadController(LinearController):
         if measurement == "z_p" and spec.observe != "state":
             raise ValueError(f"{cls}: measurement='z_p' needs observe='state' (the sensors measure the air gap "
                              f"h − h0 = z_p − z_t, not z_p); use measurement='gap'")
-        _check_method(cls, "discretisation", discretisation)
+        check_method(cls, "discretisation", discretisation)
         self.lead = design.lead_tf(kc, a, b)
         self.options = dict(lead_gain_N_per_m=kc, lead_zero_rad_s=a, lead_pole_rad_s=b, measurement=measurement,
                             discretisation=discretisation)
@@ -83,7 +83,7 @@ class LeadController(LinearController):
                               np.vstack([lead_d.D, np.zeros_like(lead_d.D)]), dt)
         else:
             sysd = control.append(lead_d, damper)
-        super().__init__(spec, _pick(block, rows), sysd, tuple(names))
+        super().__init__(spec, measurement_matrix(block, rows), sysd, tuple(names))
 
     def _damper_filter(self, spec, pd, rows, names, discretisation):
         """The u_d filter (None: passive damper); appends its measurement to ``rows``/``names``."""
@@ -142,17 +142,17 @@ class LeadPDController(LeadController):
         unknown = sorted(set(pd) - known)
         if unknown:
             raise ValueError(f"{self.name}: unknown option(s) {unknown}")
-        kp = _check_positive(cls, "pd_proportional_N_per_m",
+        kp = check_positive(cls, "pd_proportional_N_per_m",
                              pd.get("pd_proportional_N_per_m", design.PD_PROPORTIONAL_N_PER_M), allow_zero=True)
-        kd = _check_positive(cls, "pd_derivative_N_s_per_m",
+        kd = check_positive(cls, "pd_derivative_N_s_per_m",
                              pd.get("pd_derivative_N_s_per_m", design.PD_DERIVATIVE_N_S_PER_M), allow_zero=True)
-        tf = _check_positive(cls, "pd_filter_time_constant_s",
+        tf = check_positive(cls, "pd_filter_time_constant_s",
                              pd.get("pd_filter_time_constant_s", design.PD_FILTER_TIME_CONSTANT_S))
-        leak = _check_positive(cls, "leak_rad_s", pd.get("leak_rad_s", DEFAULT_LEAK_RAD_S))
+        leak = check_positive(cls, "leak_rad_s", pd.get("leak_rad_s", DEFAULT_LEAK_RAD_S))
         method = pd.get("pd_discretisation")
         if method is None:
             method = "tustin" if spec.observe == "state" else "backward_diff"
-        _check_method(cls, "pd_discretisation", method)
+        check_method(cls, "pd_discretisation", method)
         self.pd = design.pd_tf(kp, kd, tf)
         if spec.observe == "state":
             rows.append([(1.0, "z_s")])

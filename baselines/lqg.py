@@ -12,7 +12,7 @@ and primary accelerations (the means over the last control step,
 ``(ż_k − ż_k−1)/dt``, as the env's averaging accelerometers report them) and, in
 physical mode, the load cell's actuator force ``F_a``. Each carries the env's white
 Gaussian noise, with the standard deviations the env itself uses (the env core's
-``noise_std``, i.e. :func:`hyperloop_env.tasks.sensor_noise_defaults` times the
+``noise_std``, i.e. :func:`hyperloop_env.envs.tasks.sensor_noise_defaults` times the
 ``sensor_noise`` scale, or the given array), and the whole reading is
 ``sensor_delay_steps`` steps old: the model carries a delay line of the readings
 (``d_1 … d_D``, ``d_1,k+1 = y_k``, the observation is ``d_D``), so that the filter's
@@ -71,8 +71,8 @@ import control
 import numpy as np
 import scipy.linalg
 
-from hyperloop_env import tasks
-from hyperloop_env import track as trk
+from hyperloop_env.envs import tasks
+from hyperloop_env.model import track as trk
 
 from . import design
 from .controllers import CONTROLLERS, Controller, EnvSpec, lqr_design_for
@@ -97,7 +97,7 @@ MIN_NOISE_VARIANCE = 1e-18
 def track_velocity_intensity(speed_m_s: float, roughness_A_m: float, form: str = "eq17") -> float:
     """Intensity q [m²/s] of the white track velocity ż_t that the roughness of ``form`` gives at ``speed_m_s``.
 
-    ``q = π V Ω² Φ(Ω)`` (Φ one-sided, :func:`hyperloop_env.track.roughness_psd`), for eq. 17
+    ``q = π V Ω² Φ(Ω)`` (Φ one-sided, :func:`hyperloop_env.model.track.roughness_psd`), for eq. 17
     ``π A V`` at any Ω; for eq. 16 at Ω = 2π · 4 Hz / V.
     """
     omega = 2.0 * math.pi * MATCH_FREQUENCY_HZ / speed_m_s

@@ -12,7 +12,7 @@ import control
 import numpy as np
 
 from . import design
-from .base import EnvSpec, LinearController, _pick
+from .base import EnvSpec, LinearController, measurement_matrix
 
 __all__ = ["LQRController", "lqr_options", "lqr_design_for", "DEFAULT_LQR_TRAVEL_WEIGHT"]
 
@@ -143,7 +143,7 @@ class LQRController(LinearController):
             rows.append([(1.0, "actuator_force")])
         names = d.states[:d.n_measured]
         self._internal = _InternalStates(d)
-        super().__init__(spec, _pick(block, rows), self._internal.linear_filter(spec.control_dt_s), names)
+        super().__init__(spec, measurement_matrix(block, rows), self._internal.linear_filter(spec.control_dt_s), names)
 
     def _compute(self, obs, starts):
         if self._internal.n == 0:  # a static gain: the LinearController's D

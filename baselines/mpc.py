@@ -1,7 +1,7 @@
 """Constrained linear MPC with guideway preview, solved by OSQP (per corner, warm-started).
 
-The model and the stage cost are :class:`baselines.preview.PreviewLQR`'s
-(:func:`baselines.preview.preview_corner_model`): the corner of eq. 10 with the actuator's
+The model and the stage cost are :class:`baselines.preview_control.PreviewLQR`'s
+(:func:`baselines.preview_control.preview_corner_model`): the corner of eq. 10 with the actuator's
 30 Hz lag, the damper fixed at ``c v`` inside the model, the evaluator's digital Wk filter,
 and the preview window as states. Over a horizon of H steps the MPC minimises
 
@@ -9,7 +9,7 @@ and the preview window as states. Over a horizon of H steps the MPC minimises
 ``X_j+1 = A X_j + B a_j``, ``|a_j| ≤ 1`` (the actuator's ±F_max), ``|Δ_j| ≤ Δ_b`` (j = 1…H),
 
 with P the Riccati solution of the same problem (so that, when no constraint is active,
-the first move is exactly the LQR's: Bellman's principle; ``tests/test_preview_control.py``).
+the first move is exactly the LQR's: Bellman's principle; ``tests/baselines/test_preview_control.py``).
 The preview is the known disturbance: it is part of X_0, and the model shifts it along
 the horizon (beyond the window the track is held, its expected value).
 
@@ -20,7 +20,7 @@ only: OSQP is set up once (``osqp.OSQP().setup``) and each step only updates ``q
 
 The damper's dissipative band. The damper is not a decision variable: in the model it
 is the fixed ``c v`` with c in [c_min, c_max] (inside the band by construction), and its
-command realises that (:class:`baselines.preview.PreviewStateFeedback`, ``"predictive"``):
+command realises that (:class:`baselines.preview_control.PreviewStateFeedback`, ``"predictive"``):
 overshooting to the soft side, which the env's projection clips to c_min v, and timed by
 the travel rate that the LQR's closed loop predicts ℓ steps ahead (the same damper law as
 ``PreviewLQR``'s; timing it by this MPC's own plan instead was worse: 0.365 against 0.351
@@ -43,7 +43,9 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .preview import (
+from hyperloop_env import plugins
+
+from .preview_control import (
     DEFAULT_DAMPER_LEAD_STEPS,
     DEFAULT_DAMPER_OVERSHOOT,
     DEFAULT_PREVIEW_S,
@@ -130,7 +132,7 @@ class MPC(PreviewStateFeedback):
     """Constrained preview MPC per corner on OSQP (module docstring).
 
     Needs ``observe="state"`` and the env's ``preview_s``. Options: those of
-    :class:`baselines.preview.PreviewLQR` (same model and cost; ``effort_weight`` defaults to
+    :class:`baselines.preview_control.PreviewLQR` (same model and cost; ``effort_weight`` defaults to
     0.05 here, :data:`MPC_DEFAULT_WEIGHTS`), plus ``horizon_steps``
     (H, default 40 = 0.2 s), ``travel_bound_m`` (Δ_b, default 0.9 × the env's travel limit),
     and the OSQP tolerances ``eps_abs``, ``eps_rel`` (1e-6) and ``max_iter``.
@@ -251,8 +253,6 @@ class MPC(PreviewStateFeedback):
 
 def register() -> None:
     """Register ``mpc`` in :mod:`hyperloop_env.plugins` (``observe="state"``, 0.5 s of preview)."""
-    from hyperloop_env import plugins
-
     def make_mpc(env, **options):
         return MPC(env, **options)
 

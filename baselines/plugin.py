@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from hyperloop_env import plugins
 
+from . import mpc, preview_control
 from .controllers import CONTROLLERS, make_controller
 from .tuning import make_tuned_controller
 
@@ -48,10 +49,8 @@ def register() -> None:
         if name == "lqr":
             plugins.register_controller("lqr_default", _default_lqr, observe="state",
                                         description=f"{doc[0] if doc else ''} (the default options, untuned)")
-    # the preview references: exact state plus 0.5 s of guideway preview (baselines.preview, baselines.mpc)
-    from . import mpc, preview
-
-    preview.register()
+    # the preview references: exact state plus 0.5 s of guideway preview (baselines.preview_control, baselines.mpc)
+    preview_control.register()
     mpc.register()
 
 

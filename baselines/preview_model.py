@@ -1,4 +1,4 @@
-"""The guideway-preview design model and its LQR (see :mod:`baselines.preview`, which describes the
+"""The guideway-preview design model and its LQR (see :mod:`baselines.preview_control`, which describes the
 model and the cost and re-exports every name here): :class:`PreviewWeights`,
 :func:`digital_weighting_ss`, :func:`preview_corner_model` and :func:`preview_lqr_design`.
 """
@@ -11,9 +11,9 @@ import math
 import numpy as np
 import scipy.linalg
 
-from hyperloop_env import criteria
-from hyperloop_env.params import ActuatorParams, QuarterParams
-from hyperloop_env.physics import quarter_state_space
+from hyperloop_env.metrics import criteria
+from hyperloop_env.model.params import ActuatorParams, QuarterParams
+from hyperloop_env.model.physics import quarter_state_space
 from .design import check_weights
 
 __all__ = [

@@ -9,7 +9,7 @@ import control
 import numpy as np
 
 from . import design
-from .base import DEFAULT_LEAK_RAD_S, EnvSpec, LinearController, _check_method, _check_positive, _pick
+from .base import DEFAULT_LEAK_RAD_S, EnvSpec, LinearController, check_method, check_positive, measurement_matrix
 
 __all__ = ["SkyhookController", "DEFAULT_SKY_DAMPING_N_S_PER_M", "DEFAULT_GROUND_DAMPING_N_S_PER_M"]
 
@@ -66,13 +66,13 @@ class SkyhookController(LinearController):
         cls = type(self).__name__
         if mode not in ("skyhook", "groundhook", "hybrid"):
             raise ValueError(f"{cls}: mode must be 'skyhook', 'groundhook' or 'hybrid', got {mode!r}")
-        c_sky = _check_positive(cls, "sky_damping_N_s_per_m", sky_damping_N_s_per_m, allow_zero=True)
-        c_gnd = _check_positive(cls, "ground_damping_N_s_per_m", ground_damping_N_s_per_m, allow_zero=True)
-        alpha = _check_positive(cls, "hybrid_alpha", hybrid_alpha, allow_zero=True)
+        c_sky = check_positive(cls, "sky_damping_N_s_per_m", sky_damping_N_s_per_m, allow_zero=True)
+        c_gnd = check_positive(cls, "ground_damping_N_s_per_m", ground_damping_N_s_per_m, allow_zero=True)
+        alpha = check_positive(cls, "hybrid_alpha", hybrid_alpha, allow_zero=True)
         if alpha > 1:
             raise ValueError(f"{cls}: hybrid_alpha must be in [0, 1], got {hybrid_alpha!r}")
-        leak = _check_positive(cls, "leak_rad_s", leak_rad_s)
-        _check_method(cls, "discretisation", discretisation)
+        leak = check_positive(cls, "leak_rad_s", leak_rad_s)
+        check_method(cls, "discretisation", discretisation)
         a = {"skyhook": 1.0, "groundhook": 0.0, "hybrid": alpha}[mode]
         self.options = dict(mode=mode, sky_damping_N_s_per_m=c_sky, ground_damping_N_s_per_m=c_gnd,
                             hybrid_alpha=alpha, leak_rad_s=leak, discretisation=discretisation)
@@ -100,4 +100,4 @@ class SkyhookController(LinearController):
             D = np.vstack([np.zeros(4), np.append(g * Di[0], -(k_vp + b_s))])
             sysd = control.ss(Ai, B, C, D, dt)
             names = ("body_acceleration", "suspension_travel", "air_gap_deviation", "suspension_travel_rate")
-        super().__init__(spec, _pick(block, rows), sysd, names)
+        super().__init__(spec, measurement_matrix(block, rows), sysd, names)

@@ -6,7 +6,7 @@ hyperloop_env/HyperloopPod-v1:
   # for each condition), trained on a mixture of every condition of the standard suite (agents.conditions: groups
   # of 8 pods draw a condition per episode, seeds below 1,000,000; the suite's seeds are >= 3,000,000), then
   # benchmarked on the suite (leaderboard.md in the run directory). Why this structure and these numbers
-  # (docs/benchmarks.md, "The shipped policy"): a plain PPO/SAC agent on the mixture stays far above LQG within
+  # (docs/benchmarks.md, "The shipped policies"; what was tried: CHANGELOG.md, 0.2.0): a plain PPO/SAC agent on the mixture stays far above LQG within
   # the 15-minute budget, and a residual with more authority passes sensor noise on to the actuators
   # (flat track: residual scale 0.2 gave 4.7x lead_pd's Wk; 0.1 with the penalty 1.4x) unless its reward is the
   # gain over LQG alone on the same track (residual_paired_reward): without it the residual learned nothing but

@@ -18,7 +18,7 @@ hyperloop_env/HyperloopPod-v1:
   # Learning curve of this config (seed 0, Wk RMS on the 2 in-training evaluation seeds): 1.86 (10k), 1.40 (30k),
   # 1.15 (50k), 1.14 (70k) m/s^2; final benchmark (5 seeds) 1.10 against lead_pd 1.41 and lqr (full state) 0.89.
   # The shipped policy is this config with --timesteps 200000: 0.935 (5 seeds), 0.867 on 20 seeds (lead_pd 1.36).
-  # What else was tried: docs/benchmarks.md.
+  # What else was tried: CHANGELOG.md, 0.1.0.
   n_timesteps: 80000
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"

@@ -24,7 +24,7 @@ same runs, bit for bit. ``DIR/SWEEP/``::
                            across training seeds; learning curves across seeds; the
                            classical baselines on the same evaluation seeds
 
-``DIR/SWEEP/`` is an :class:`hyperloop_env.outdir.OutputDir` of tool ``"sweep"``: its manifest
+``DIR/SWEEP/`` is an :class:`hyperloop_env.utils.outdir.OutputDir` of tool ``"sweep"``: its manifest
 lists what the sweep wrote (sweep_args.json, logs, done.json files, the report), the report
 is staged whole, one driver holds its lock at a time (a second fails at once, naming the
 first), and a directory the sweep did not write is refused (``--overwrite``: one another
@@ -52,23 +52,18 @@ The modules:
 * :mod:`agents.sweep.report`: the figures, ``report.md`` and :func:`write_report`.
 * :mod:`agents.sweep.cli`: :func:`dispatch`, :func:`build_parser`, the driver and :func:`main`.
 
-Their names are re-exported here, so ``agents.sweep.<name>`` works as before the split.
+Their public names are re-exported here (``agents.sweep.main``, ``agents.sweep.run_trial``, ...:
+the local and the Ray workers call ``agents.sweep.run_trial``); everything else is imported from
+its own module.
 """
 
-# re-exports: every name agents.sweep had before the split
-from .aggregation import (  # noqa: F401
-    CURVES, KEY_METRICS, REFERENCE, _agent_name, _csv_curves, _curve_across_seeds, _eval_set, _stat, _tb_curves,
-    aggregate)
-from .backends import LocalBackend, RayBackend, _describe, _execute, _trial_function  # noqa: F401
-from .cli import (  # noqa: F401
-    _SWEEP_ONLY, EXIT_INTERRUPTED, _check_sweep_args, _print_summary, _run, add_sweep_arguments, build_parser,
-    dispatch,
-    is_sweep_argv, main)
-from .plan import (  # noqa: F401
-    DONE, FAIL_ENV, CLIError, TrialError, TrialSpec, _atomic_write, _check_train_args, _count, _fail_spec,
-    _parse_algos, _parse_train_seeds, _read_json, _seconds, _train_args, is_complete, trial_name)
-from .report import _fmt, _fmt_iqm, _markdown, _plt, plot_final_metric, plot_learning_curves, write_report  # noqa: F401
-from .trial import _BOOTSTRAP, _log_tail, _move_aside, _package_root, _stop, run_trial  # noqa: F401
+# re-exports: the public names agents.sweep had before the split
+from .aggregation import CURVES, KEY_METRICS, REFERENCE, aggregate  # noqa: F401
+from .backends import LocalBackend, RayBackend  # noqa: F401
+from .cli import EXIT_INTERRUPTED, add_sweep_arguments, build_parser, dispatch, is_sweep_argv, main  # noqa: F401
+from .plan import DONE, FAIL_ENV, CLIError, TrialError, TrialSpec, is_complete, trial_name  # noqa: F401
+from .report import plot_final_metric, plot_learning_curves, write_report  # noqa: F401
+from .trial import run_trial  # noqa: F401
 
 __all__ = ["main", "build_parser", "dispatch", "is_sweep_argv", "TrialSpec", "TrialError", "run_trial",
            "aggregate", "write_report", "FAIL_ENV"]

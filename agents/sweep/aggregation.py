@@ -1,13 +1,21 @@
-"""Aggregation of a sweep's run directories (:func:`aggregate`: what ``sweep.json`` holds): per
-algorithm and scenario, mean, 95 % CI and IQM across training seeds; the baselines; the
+"""Aggregation of a sweep's run directories: what ``sweep.json`` holds (:func:`aggregate`).
+
+Per algorithm and scenario, mean, 95 % CI and IQM across training seeds; the baselines; the
 learning curves across seeds. :data:`KEY_METRICS` and :data:`CURVES` name what is aggregated."""
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
-from .plan import _read_json
+import numpy as np
+import yaml
+
+from hyperloop_env.utils.io import read_json
+
+from .. import config as cfg
+from ..train.rundir import seed_facts
 
 
 REFERENCE = "lead_pd"
@@ -36,7 +44,7 @@ CURVES = (
 
 def _stat(values) -> dict:
     """mean, 95 % CI half width (Student t) and IQM of ``values``; None (JSON null) marks a missing value."""
-    from hyperloop_env import stats
+    from hyperloop_env.metrics import stats
 
     vals = [math.nan if v is None else float(v) for v in values]
     mean, half = stats.mean_ci(vals) if vals else (math.nan, math.nan)
@@ -45,7 +53,7 @@ def _stat(values) -> dict:
 
 
 def _agent_name(run_dir: Path, metrics: dict) -> str | None:
-    meta = _read_json(run_dir / "run.json") or {}
+    meta = read_json(run_dir / "run.json") or {}
     if meta.get("algo"):
         return meta["algo"] + ("_residual" if meta.get("residual") else "")
     ctrls = metrics.get("meta", {}).get("controllers") or []
@@ -54,10 +62,6 @@ def _agent_name(run_dir: Path, metrics: dict) -> str | None:
 
 def _eval_set(run_dir: Path) -> tuple[list[str], list[int]] | None:
     """(scenarios, seeds) of a run's in-training evaluation (its config.yml)."""
-    import yaml
-
-    from .. import config as cfg
-
     try:
         data = yaml.safe_load((run_dir / "config.yml").read_text())
         hp = next(iter(data.values()))
@@ -67,8 +71,6 @@ def _eval_set(run_dir: Path) -> tuple[list[str], list[int]] | None:
 
 
 def _csv_curves(run_dir: Path) -> dict:
-    import csv
-
     path = run_dir / "evaluations.csv"
     if not path.is_file():
         return {}
@@ -109,9 +111,7 @@ def _tb_curves(run_dir: Path, tags) -> dict:
 def _curve_across_seeds(per_run: list[tuple[list, list]]) -> dict:
     """Mean and 95 % CI across runs at each step (runs on the same step grid: eval_freq), or after linear
     interpolation onto a common grid over the steps all runs cover (SB3's episode-end logging)."""
-    import numpy as np
-
-    from hyperloop_env import stats
+    from hyperloop_env.metrics import stats
 
     grids = [tuple(s) for s, _ in per_run]
     if len(set(grids)) == 1:
@@ -139,8 +139,6 @@ def aggregate(sweep_dir: Path, trials: list[dict], meta: dict) -> dict:
     tracks); their statistics are across evaluation episodes. ``vs_lead_pd``:
     per run, (agent − lead_pd) / lead_pd on the same evaluation episodes.
     """
-    import numpy as np
-
     sweep_dir = Path(sweep_dir)
     per_run: dict[str, dict[str, dict]] = {}  # algo -> scenario -> {seed: {metric: value}}
     baselines: dict[tuple[str, str, int], dict] = {}
@@ -155,8 +153,8 @@ def aggregate(sweep_dir: Path, trials: list[dict], meta: dict) -> dict:
             continue
         run_dir = sweep_dir / t["run_dir"]
         algo = t["algo"]
-        m = _read_json(run_dir / "metrics.json")
-        ts = (_read_json(run_dir / "run.json") or {}).get("training_seeds")
+        m = read_json(run_dir / "metrics.json")
+        ts = (read_json(run_dir / "run.json") or {}).get("training_seeds")
         if isinstance(ts, list):
             training_seeds.update(int(x) for x in ts)
         else:
@@ -230,8 +228,6 @@ def aggregate(sweep_dir: Path, trials: list[dict], meta: dict) -> dict:
                 curves.setdefault(tag, {})[algo] = c
     curve_baselines = {tag: {c: float(np.mean(v)) for c, v in d.items()} for tag, d in curve_refs.items()}
     if evaluated.get("seeds"):
-        from ..train.rundir import seed_facts
-
         facts = seed_facts(evaluated["seeds"], sorted(training_seeds), complete=seeds_known)
         evaluated.update(seeds_disjoint_from_training=facts["seeds_disjoint_from_training"],
                          seeds_overlapping_training=facts["seeds_overlapping_training"],

@@ -1,6 +1,8 @@
-"""Where the trials run: :class:`LocalBackend` (a process pool) and :class:`RayBackend` (Ray
-tasks), both running :func:`agents.sweep.run_trial`, and :func:`_execute` (submit, retry,
-collect the outcomes)."""
+"""Where the trials run (a local process pool or Ray tasks), and the loop that submits and retries them.
+
+:class:`LocalBackend` (a process pool) and :class:`RayBackend` (Ray tasks) both run
+:func:`agents.sweep.run_trial`; :func:`run_trials` submits the trials, retries the failed ones
+and collects the outcomes."""
 
 from __future__ import annotations
 
@@ -130,7 +132,7 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _execute(backend, specs: list[TrialSpec], max_retries: int, fail: dict, outcomes: dict, log=print):
+def run_trials(backend, specs: list[TrialSpec], max_retries: int, fail: dict, outcomes: dict, log=print):
     """Run ``specs`` to success or ``1 + max_retries`` failed attempts each; fills ``outcomes[name]``."""
     pending = {}
     total = len(specs)

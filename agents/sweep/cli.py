@@ -1,6 +1,8 @@
-"""The sweep's command line and its run: :func:`is_sweep_argv` and :func:`dispatch` (``train.py``
-hands a sweep here), :func:`build_parser`, the driver (:func:`_run`: plan the trials, skip the
-complete ones, run the rest on a backend, aggregate, report) and :func:`main`."""
+"""The sweep's command line and its run: from ``train.py``'s command line to the aggregated report.
+
+:func:`is_sweep_argv` and :func:`dispatch` (``train.py`` hands a sweep here), :func:`build_parser`,
+the driver (:func:`_run`: plan the trials, skip the complete ones, run the rest on a backend,
+aggregate, report) and :func:`main`."""
 
 from __future__ import annotations
 
@@ -12,14 +14,20 @@ import sys
 import time
 from pathlib import Path
 
-from hyperloop_env.outdir import HELP_TEXT as _OUT_HELP
-from hyperloop_env.outdir import OutputDir, OutputDirError
+from hyperloop_env.utils.io import atomic_write_text, read_json
+from hyperloop_env.utils.outdir import HELP_TEXT as _OUT_HELP
+from hyperloop_env.utils.outdir import OutputDir, OutputDirError, read_manifest
 
+from ..train.cli import build_parser as train_parser
+from ..train.cli import main as train_main
+from ..train.common import CLIError as TrainCLIError
+from ..train.envs import env_short_name, resolve_env_id
+from ..train.rundir import write_adopted_manifest
 from .aggregation import aggregate
-from .backends import LocalBackend, RayBackend, _execute
-from .plan import (DONE, FAIL_ENV, CLIError, TrialSpec, _atomic_write, _check_train_args, _count, _fail_spec,
-                   _parse_algos, _parse_train_seeds, _read_json, _seconds, _train_args, is_complete)
-from .report import _fmt, write_report
+from .backends import LocalBackend, RayBackend, run_trials
+from .plan import (DONE, FAIL_ENV, CLIError, TrialSpec, check_train_args, count_at_least, is_complete, parse_algos,
+                   parse_fail_spec, parse_seconds, parse_train_seeds, shared_train_args)
+from .report import fmt_ci, write_report
 
 
 EXIT_INTERRUPTED = 130
@@ -59,9 +67,6 @@ def dispatch(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if is_sweep_argv(argv):
         return main(argv)
-    from ..train import build_parser as train_parser
-    from ..train import main as train_main
-
     if any(a in ("-h", "--help") for a in argv):
         p = train_parser()
         add_sweep_arguments(p.add_argument_group(
@@ -81,19 +86,19 @@ def dispatch(argv=None) -> int:
 
 def add_sweep_arguments(g) -> None:
     """The sweep-only flags (:data:`_SWEEP_ONLY`), on a parser or an argument group."""
-    g.add_argument("--seeds", type=_parse_train_seeds, default=[0],
+    g.add_argument("--seeds", type=parse_train_seeds, default=[0],
                    help="training seeds: N (0..N-1), A-B or A,B,C (default 0)")
     g.add_argument("--backend", choices=("local", "ray"), default=None,
                    help="local: a process pool on this machine (the default); ray: Ray tasks (the default "
                         "with --address)")
     g.add_argument("--address", default=None,
                    help="Ray cluster to join (auto, HOST:PORT, ray://HOST:10001); default: start a local instance")
-    g.add_argument("--num-cpus", type=_count(1), default=None,
+    g.add_argument("--num-cpus", type=count_at_least(1), default=None,
                    help="CPUs of the local pool or local Ray instance (default: all of this machine's)")
-    g.add_argument("--cpus-per-trial", type=_count(1), default=1,
+    g.add_argument("--cpus-per-trial", type=count_at_least(1), default=1,
                    help="CPUs reserved by each trial (default 1); trials at once = CPUs // this")
-    g.add_argument("--max-retries", type=_count(0), default=1, help="attempts after a failure (default 1)")
-    g.add_argument("--trial-timeout", type=_seconds, default=None, metavar="S",
+    g.add_argument("--max-retries", type=count_at_least(0), default=1, help="attempts after a failure (default 1)")
+    g.add_argument("--trial-timeout", type=parse_seconds, default=None, metavar="S",
                    help="stop (and count as failed) an attempt running longer than S seconds")
 
 
@@ -106,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                "runs are skipped); other training arguments under the same name are refused.",
     )
     g = p.add_argument_group("sweep")
-    g.add_argument("--algo", type=_parse_algos, default=["sac"], help="comma-separated algorithms (default sac)")
+    g.add_argument("--algo", type=parse_algos, default=["sac"], help="comma-separated algorithms (default sac)")
     add_sweep_arguments(g)
     g.add_argument("--out", default="runs", help="parent folder of the sweep (default runs/)")
     g.add_argument("--name", default=None, help="sweep name (default sweep_<algos>_<env>)")
@@ -123,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-seeds", default=None, help="final benchmark seeds (the same for every run)")
     t.add_argument("--scenarios", default=None, help="final benchmark scenarios, comma-separated")
     t.add_argument("--no-benchmark", action="store_true", help="skip each run's final benchmark")
-    t.add_argument("--threads", type=_count(1), default=1,
+    t.add_argument("--threads", type=count_at_least(1), default=1,
                    help="torch threads of each run (default 1; fixed, so that results do not depend on the "
                         "CPUs a trial gets)")
     t.add_argument("--device", default="cpu")
@@ -138,22 +143,18 @@ def build_parser() -> argparse.ArgumentParser:
 def _check_sweep_args(od: OutputDir, train_args: list[str]):
     sweep_dir = od.path
     path = sweep_dir / "sweep_args.json"
-    saved = _read_json(path)
+    saved = read_json(path)
     if saved is not None and saved.get("train_args") != train_args:
         raise CLIError(f"{sweep_dir} was run with other training arguments:\n  then: {' '.join(saved['train_args'])}"
                        f"\n  now:  {' '.join(train_args)}\nits complete runs would be mixed with new ones; choose "
                        "another --name (or --out)")
     if saved is None:
         od.claim("sweep_args.json")
-        _atomic_write(path, json.dumps({"train_args": train_args}, indent=2))
+        atomic_write_text(path, json.dumps({"train_args": train_args}, indent=2))
 
 
 def _adopt_legacy_sweep(sweep_dir: Path) -> None:
     """A sweep directory written before manifests (it has sweep_args.json): list the sweep's own files."""
-    from hyperloop_env.outdir import read_manifest
-
-    from ..train.rundir import write_adopted_manifest
-
     if not (sweep_dir / "sweep_args.json").is_file() or read_manifest(sweep_dir) is not None:
         return
     listed = [str(p.relative_to(sweep_dir)) for p in sorted(sweep_dir.rglob("*")) if p.is_file() and (
@@ -164,9 +165,6 @@ def _adopt_legacy_sweep(sweep_dir: Path) -> None:
 
 
 def _run(args) -> int:
-    from ..train import CLIError as TrainCLIError
-    from ..train import env_short_name, resolve_env_id
-
     try:
         env_id = resolve_env_id(args.env)
     except TrainCLIError as e:
@@ -177,9 +175,9 @@ def _run(args) -> int:
         except ImportError:
             raise CLIError("--backend ray needs Ray: pip install 'hyperloop_env[distributed]' "
                            "(or use --backend local)") from None
-    train_args = _train_args(args, env_id)
-    _check_train_args(train_args, args.algo)
-    fail = _fail_spec(os.environ.get(FAIL_ENV))
+    train_args = shared_train_args(args, env_id)
+    check_train_args(train_args, args.algo)
+    fail = parse_fail_spec(os.environ.get(FAIL_ENV))
     name = args.name or f"sweep_{'-'.join(args.algo)}_{env_short_name(env_id)}"
     sweep_dir = Path(args.out).resolve() / name
     num_cpus = args.num_cpus or os.cpu_count() or 1
@@ -199,7 +197,7 @@ def _run(args) -> int:
                 t = {"algo": algo, "seed": seed, "name": spec.name, "run_dir": f"runs/{spec.name}",
                      "status": "pending", "attempts": 0, "errors": [], "elapsed_s": None, "host": None}
                 if is_complete(spec.run_dir):
-                    done = _read_json(spec.run_dir / DONE) or {}
+                    done = read_json(spec.run_dir / DONE) or {}
                     t.update(status="skipped", elapsed_s=done.get("elapsed_s"), host=done.get("host"),
                              attempts=done.get("attempt"))
                 else:
@@ -223,7 +221,7 @@ def _run(args) -> int:
                   f"up to {1 + args.max_retries} attempt(s)", flush=True)
             outcomes = {t["name"]: t for t in trials}
             try:
-                _execute(backend, specs, args.max_retries, fail, outcomes)
+                run_trials(backend, specs, args.max_retries, fail, outcomes)
             except KeyboardInterrupt:
                 n = sum(is_complete(sweep_dir / t["run_dir"]) for t in trials)
                 _record_done(od, trials)
@@ -259,10 +257,10 @@ def _record_done(od: OutputDir, trials: list[dict]) -> None:
 def _print_summary(agg: dict):
     lines = []
     for algo, by_sc in agg["summary"].items():
-        cells = [f"{sc} {_fmt(e['wk_rms_m_s2'])}" for sc, e in by_sc.items()]
+        cells = [f"{sc} {fmt_ci(e['wk_rms_m_s2'])}" for sc, e in by_sc.items()]
         lines.append(f"  {algo:>14} ({next(iter(by_sc.values()))['n_seeds']} seeds): " + ", ".join(cells))
     for ctrl, by_sc in agg["baselines"].items():
-        lines.append(f"  {ctrl:>14}: " + ", ".join(f"{sc} {_fmt(e['wk_rms_m_s2'])}" for sc, e in by_sc.items()))
+        lines.append(f"  {ctrl:>14}: " + ", ".join(f"{sc} {fmt_ci(e['wk_rms_m_s2'])}" for sc, e in by_sc.items()))
     if lines:
         print("Wk-weighted RMS body acceleration [m/s^2], mean ± 95 % CI:")
         print("\n".join(lines))

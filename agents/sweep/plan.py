@@ -1,17 +1,21 @@
-"""Planning a sweep: its argument types (algorithms, training seeds, counts, seconds), the
-``train.py`` arguments every trial shares (:func:`_train_args`, checked once by
-:func:`_check_train_args`), the test hook's failures (:func:`_fail_spec`), one trial
-(:class:`TrialSpec`, :func:`trial_name`, :func:`is_complete`), the errors, and the JSON files
-of the sweep directory (:func:`_atomic_write`, :func:`_read_json`)."""
+"""Planning a sweep: its argument types, the ``train.py`` arguments its trials share, one trial.
+
+The argument types (algorithms, training seeds, counts, seconds), the ``train.py`` arguments
+every trial shares (:func:`shared_train_args`, checked once by :func:`check_train_args`), the
+test hook's failures (:func:`parse_fail_spec`), one trial (:class:`TrialSpec`, :func:`trial_name`,
+:func:`is_complete`) and the errors."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
-import os
 from pathlib import Path
+
+from ..config import ALGOS, EVAL_SEED_BASE
+from ..train.cli import build_parser as train_parser
+from ..train.common import CLIError as TrainCLIError
+from ..train.prepare import check_run, probe_model, resolve_new_run
 
 
 FAIL_ENV = "HYPERLOOP_SWEEP_FAIL"
@@ -29,9 +33,8 @@ class TrialError(Exception):
 # --------------------------------------------------------------------------- arguments
 
 
-def _parse_algos(text: str) -> list[str]:
-    from ..config import ALGOS
-
+def parse_algos(text: str) -> list[str]:
+    """Comma-separated algorithm names (of :data:`agents.config.ALGOS`), as a list without repeats."""
     algos = list(dict.fromkeys(a.strip().lower() for a in text.split(",") if a.strip()))
     bad = [a for a in algos if a not in ALGOS]
     if bad or not algos:
@@ -39,11 +42,9 @@ def _parse_algos(text: str) -> list[str]:
     return algos
 
 
-def _parse_train_seeds(text: str) -> list[int]:
+def parse_train_seeds(text: str) -> list[int]:
     """``N`` (seeds 0..N-1), ``A-B`` or ``A,B,C``; all in [0, 1_000_000)."""
-    from hyperloop_env.evaluation import parse_seed_spec
-
-    from ..config import EVAL_SEED_BASE
+    from hyperloop_env.metrics.evaluation import parse_seed_spec
 
     try:
         spec = parse_seed_spec(text)
@@ -57,7 +58,9 @@ def _parse_train_seeds(text: str) -> list[int]:
     return seeds
 
 
-def _count(minimum: int):
+def count_at_least(minimum: int):
+    """An argparse type: an integer >= ``minimum``."""
+
     def parse(text: str) -> int:
         try:
             v = int(text)
@@ -70,7 +73,8 @@ def _count(minimum: int):
     return parse
 
 
-def _seconds(text: str) -> float:
+def parse_seconds(text: str) -> float:
+    """A positive, finite number of seconds."""
     try:
         v = float(text)
     except ValueError:
@@ -80,7 +84,7 @@ def _seconds(text: str) -> float:
     return v
 
 
-def _train_args(args, env_id: str) -> list[str]:
+def shared_train_args(args, env_id: str) -> list[str]:
     """The train.py arguments every trial shares (the trial adds --algo, --seed, --out, --name)."""
     out = ["--no-progress", "--env", env_id, "--threads", str(args.threads), "--device", args.device]
     if args.timesteps is not None:
@@ -102,13 +106,11 @@ def _train_args(args, env_id: str) -> list[str]:
     return out
 
 
-def _check_train_args(train_args: list[str], algos: list[str]):
+def check_train_args(train_args: list[str], algos: list[str]):
     """Check each trial's command line as train.py would, here and now: train.py's own parser, the
     hyperparameters (type and range of every value), the env on a probe and the model built once per
     algorithm. A typo fails once, before any trial starts, not once per trial and attempt."""
-    from .. import train
-
-    tp = train.build_parser()
+    tp = train_parser()
 
     def error(message):
         raise CLIError(f"train.py argument: {message}")
@@ -117,14 +119,14 @@ def _check_train_args(train_args: list[str], algos: list[str]):
     for algo in algos:
         a = tp.parse_args([*train_args, "--algo", algo, "--seed", "0"])
         try:
-            s = train.resolve_new_run(a)
-            train.check_run(s, a.eval_seeds)
-            train.probe_model(s, a.device)
-        except train.CLIError as e:
+            s = resolve_new_run(a)
+            check_run(s, a.eval_seeds)
+            probe_model(s, a.device)
+        except TrainCLIError as e:
             raise CLIError(f"{algo}: {e}") from None
 
 
-def _fail_spec(text: str | None) -> dict[tuple[str, int], float]:
+def parse_fail_spec(text: str | None) -> dict[tuple[str, int], float]:
     """``HYPERLOOP_SWEEP_FAIL``: ``algo:seed[:attempts]`` entries, comma-separated -> failing attempts."""
     out = {}
     for item in (text or "").split(","):
@@ -174,15 +176,3 @@ def is_complete(run_dir: Path) -> bool:
     """A trial's run directory is complete once :func:`run_trial` wrote ``done.json`` into it (its last step)."""
     return (Path(run_dir) / DONE).is_file()
 
-
-def _atomic_write(path: Path, text: str):
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def _read_json(path: Path):
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None

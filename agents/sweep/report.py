@@ -1,6 +1,7 @@
-"""The sweep report: the figures (final Wk RMS per training seed, learning curves), the
-Markdown tables (``report.md``) and :func:`write_report` (``sweep.json``, ``report.md``,
-``figures/``, each renamed into place complete)."""
+"""The sweep report: its figures, its Markdown tables and :func:`write_report`.
+
+The figures (final Wk RMS per training seed, learning curves), the Markdown tables (``report.md``)
+and :func:`write_report` (``sweep.json``, ``report.md``, ``figures/``, each renamed into place complete)."""
 
 from __future__ import annotations
 
@@ -8,26 +9,20 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
+from hyperloop_env.utils.io import jsonable
+from hyperloop_env.utils.plotting import pyplot
+
 from .aggregation import CURVES, KEY_METRICS, REFERENCE
 
 
 # --------------------------------------------------------------------------- report (figures, Markdown)
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_final_metric(agg: dict, path: Path, key: str = "wk_rms_m_s2", label: str = "Wk RMS body acc. [m/s²]"):
     """Per-seed values of each algorithm (points), their mean ± 95 % CI, and the baselines' mean ± CI."""
-    import numpy as np
-
-    plt = _plt()
+    plt = pyplot()
     scenarios = list(dict.fromkeys(sc for by_sc in agg["summary"].values() for sc in by_sc)) or \
         list(dict.fromkeys(sc for by_sc in agg["baselines"].values() for sc in by_sc))
     if not scenarios:
@@ -64,12 +59,10 @@ def plot_final_metric(agg: dict, path: Path, key: str = "wk_rms_m_s2", label: st
 
 def plot_learning_curves(agg: dict, tag: str, path: Path, label: str):
     """Mean across training seeds ± 95 % CI band of ``tag`` against env steps, per algorithm."""
-    import numpy as np
-
     by_algo = agg["curves"].get(tag)
     if not by_algo:
         return False
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for i, (algo, c) in enumerate(by_algo.items()):
         steps = np.array(c["steps"], dtype=float)
@@ -93,7 +86,8 @@ def plot_learning_curves(agg: dict, tag: str, path: Path, label: str):
     return True
 
 
-def _fmt(v: dict, scale: float = 1.0) -> str:
+def fmt_ci(v: dict, scale: float = 1.0) -> str:
+    """``mean ± 95 % CI`` of a statistic (:func:`agents.sweep.aggregation.aggregate`'s), times ``scale``."""
     m, h = v["mean"], v["ci95"]
     if m is None or not math.isfinite(m):
         return "n/a"
@@ -149,14 +143,14 @@ def _markdown(agg: dict, figures: dict) -> str:
             delta = "—" if d is None else (f"{100 * d['mean']:+.1f} %" + (f" ± {100 * d['ci95']:.1f}"
                                                                           if math.isfinite(d["ci95"]) else ""))
             lines.append(f"| **{algo}** | {e['n_seeds']} seeds | {_fmt_iqm(e['wk_rms_m_s2'])} | "
-                         + " | ".join(_fmt(e[k], s) for k, _, s in KEY_METRICS)
+                         + " | ".join(fmt_ci(e[k], s) for k, _, s in KEY_METRICS)
                          + f" | {100 * e['contact_rate']['mean']:.0f} % | {delta} |")
         for ctrl, by_sc in agg["baselines"].items():
             e = by_sc.get(sc)
             if e is None:
                 continue
             lines.append(f"| {ctrl} | {e['n_episodes']} episodes | {_fmt_iqm(e['wk_rms_m_s2'])} | "
-                         + " | ".join(_fmt(e[k], s) for k, _, s in KEY_METRICS)
+                         + " | ".join(fmt_ci(e[k], s) for k, _, s in KEY_METRICS)
                          + f" | {e['contacts']}/{e['n_episodes']} | |")
         lines.append("")
     if figures.get("final"):
@@ -183,9 +177,8 @@ def _markdown(agg: dict, figures: dict) -> str:
 
 
 def write_report(od, agg: dict) -> Path:
-    """sweep.json, report.md and figures/ staged into the sweep's :class:`~hyperloop_env.outdir.OutputDir`
+    """sweep.json, report.md and figures/ staged into the sweep's :class:`~hyperloop_env.utils.outdir.OutputDir`
     (held by the caller): built in a staging folder, then moved into place and listed in its manifest."""
-    from hyperloop_env.benchmark import _jsonable
 
     def build(d: Path):
         (d / "figures").mkdir()
@@ -197,7 +190,7 @@ def write_report(od, agg: dict) -> Path:
             if plot_learning_curves(agg, tag, d / "figures" / name, label):
                 figures["curves"][label] = f"figures/{name}"
         (d / "report.md").write_text(_markdown(agg, figures))
-        (d / "sweep.json").write_text(json.dumps(_jsonable(agg), indent=2))
+        (d / "sweep.json").write_text(json.dumps(jsonable(agg), indent=2))
 
     od.stage(build)
     return Path(od.path) / "sweep.json"

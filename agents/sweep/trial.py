@@ -1,6 +1,7 @@
-"""One attempt of a trial: :func:`run_trial` runs ``train.py`` in a fresh Python process (the
-bootstrap :data:`_BOOTSTRAP`) with a fixed environment, into the trial's run directory, and
-writes ``done.json`` when the run is complete. The same function runs in both backends."""
+"""One attempt of a trial (:func:`run_trial`): ``train.py`` in a fresh Python process, into the trial's run directory.
+
+The process starts from the bootstrap :data:`_BOOTSTRAP`, with a fixed environment; ``done.json``
+is written when the run is complete. The same function runs in both backends."""
 
 from __future__ import annotations
 
@@ -13,7 +14,9 @@ import sys
 import time
 from pathlib import Path
 
-from .plan import DONE, TrialError, TrialSpec, _atomic_write, is_complete
+from hyperloop_env.utils.io import atomic_write_text
+
+from .plan import DONE, TrialError, TrialSpec, is_complete
 
 
 # The trial's process: dies with the worker that started it (Linux), so a killed worker or an interrupted
@@ -129,5 +132,5 @@ def run_trial(spec: TrialSpec) -> dict:
         raise TrialError(f"{spec.name}: train.py exited 0 but {run_dir} lacks {', '.join(missing)} (log: {log_path})")
     done = {"algo": spec.algo, "seed": spec.seed, "attempt": spec.attempt, "host": host, "started": started,
             "elapsed_s": elapsed, "log": str(log_path.relative_to(sweep_dir))}
-    _atomic_write(run_dir / DONE, json.dumps(done, indent=2))
+    atomic_write_text(run_dir / DONE, json.dumps(done, indent=2))
     return done

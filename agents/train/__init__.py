@@ -35,7 +35,7 @@ mid-episode, the random generators, the replay buffer, the step count, the Tenso
 and the evaluation seeds carried on), or says what it lost. A checkpoint is whole or
 absent: what a killed write leaves is removed at the next start (:mod:`agents.train.checkpoints`).
 
-The run directory goes through :class:`hyperloop_env.outdir.OutputDir` (tool ``"train"``):
+The run directory goes through :class:`hyperloop_env.utils.outdir.OutputDir` (tool ``"train"``):
 a new run writes a new directory, every file it writes is listed in the directory's
 manifest, and a second writer fails at once, naming the first. Every value of the command
 line and the config is checked before the directory is created (:mod:`agents.train.prepare`).
@@ -51,22 +51,20 @@ The modules:
 * :mod:`agents.train.evaluation`: the final benchmark and ``--eval-only``.
 * :mod:`agents.train.common`: the defaults and :class:`CLIError`.
 
-Their names are re-exported here, so ``agents.train.<name>`` works as before the split.
+The public names ``agents.train`` had before the split are re-exported here (``agents.train.main``,
+``agents.train.build_parser``, ...); everything else is imported from its own module.
 """
 
-# re-exports: every name agents.train had before the split
-from .checkpoints import Checkpoint, clean_up, scan, steps_of as _steps_of  # noqa: F401
-from .checkpoints import save_checkpoint  # noqa: F401
-from .cli import _parse_scenarios, _parse_seeds, _positive_int, _setup_torch, build_parser, main  # noqa: F401
-from .common import BASELINES, CHECKPOINT_PREFIX, DEFAULT_ENV, EXIT_INTERRUPTED, CLIError, _warn  # noqa: F401
+# re-exports: the public names agents.train had before the split
+from .checkpoints import Checkpoint, clean_up, save_checkpoint, scan  # noqa: F401
+from .cli import build_parser, main  # noqa: F401
+from .common import BASELINES, CHECKPOINT_PREFIX, DEFAULT_ENV, EXIT_INTERRUPTED, CLIError  # noqa: F401
 from .envs import (  # noqa: F401
-    OVERRIDE_FLAGS, _probe_env, cli_overrides, complete_env_kwargs, env_short_name, make_train_env,
-    parse_env_kwargs, resolve_env_id)
-from .evaluation import _benchmark_module, _eval_only, _print_summary, run_final_benchmark  # noqa: F401
-from .rundir import (  # noqa: F401
-    _read_run, _update_run_json, _versions, _write_config, find_checkpoint, next_run_dir, open_new_run,
-    open_run, seed_facts)
+    OVERRIDE_FLAGS, cli_overrides, complete_env_kwargs, env_short_name, make_train_env, parse_env_kwargs,
+    resolve_env_id)
+from .evaluation import run_final_benchmark  # noqa: F401
 from .prepare import RunSettings, build_model, check_run, probe_model, resolve_new_run  # noqa: F401
-from .training import _callbacks, _train, live_policy  # noqa: F401
+from .rundir import find_checkpoint, next_run_dir, open_new_run, open_run, seed_facts  # noqa: F401
+from .training import live_policy  # noqa: F401
 
 __all__ = ["main", "build_parser", "resolve_env_id", "make_train_env", "live_policy", "CLIError"]

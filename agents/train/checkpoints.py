@@ -39,7 +39,7 @@ import random
 import re
 from pathlib import Path
 
-from .common import CHECKPOINT_PREFIX, _warn
+from .common import CHECKPOINT_PREFIX, warn
 
 STATE_JSON = "state.json"
 MARKER_SUFFIX = ".complete"
@@ -152,7 +152,7 @@ def trainer_state(model) -> dict | None:
     try:
         envs = _dump_envs(inner)
     except Exception as e:  # noqa: BLE001 - an env that does not pickle: the checkpoint resumes, not exactly
-        _warn(f"the training envs cannot be saved ({type(e).__name__}: {e}); a resumed run will restart them")
+        warn(f"the training envs cannot be saved ({type(e).__name__}: {e}); a resumed run will restart them")
         return None
     state = {"format": 1, "envs": envs, "vecnormalize_returns": None if vn is None else np.array(vn.returns),
              "torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
@@ -210,7 +210,7 @@ def save_checkpoint(model, ckpt_dir: Path, od=None, interrupted: bool = False, k
                     with_trainer_state: bool = True) -> Path:
     """The checkpoint at ``model.num_timesteps`` (see the module docstring); returns the model zip.
 
-    ``od``: the run's :class:`~hyperloop_env.outdir.OutputDir`, where the files are recorded.
+    ``od``: the run's :class:`~hyperloop_env.utils.outdir.OutputDir`, where the files are recorded.
     Older replay buffers are deleted after the new set is complete, keeping ``keep_replay_buffers``.
     """
     ckpt_dir = Path(ckpt_dir)

@@ -1,5 +1,7 @@
-"""``train.py``'s command line: the argument types, :func:`build_parser` and :func:`main`
-(which runs :func:`agents.train.evaluation._eval_only` or :func:`agents.train.training._train`)."""
+"""``train.py``'s command line: the argument types, :func:`build_parser` and :func:`main`.
+
+:func:`main` runs :func:`agents.train.evaluation.run_eval_only` or :func:`agents.train.training.run_training`.
+"""
 
 from __future__ import annotations
 
@@ -7,21 +9,21 @@ import argparse
 import sys
 import warnings
 
-from hyperloop_env.outdir import HELP_TEXT as _OUT_HELP
-from hyperloop_env.outdir import OutputDirError
+from hyperloop_env.utils.outdir import HELP_TEXT as _OUT_HELP
+from hyperloop_env.utils.outdir import OutputDirError
 
 from .. import config as cfg
 from .common import DEFAULT_ENV, EXIT_INTERRUPTED, CLIError
-from .evaluation import _eval_only
-from .training import _train
+from .evaluation import run_eval_only
+from .training import run_training
 
 
 # --------------------------------------------------------------------------- arguments
 
 
-def _parse_seeds(text: str) -> list[int]:
+def parse_seeds(text: str) -> list[int]:
     """``N`` (a count: N seeds from 1_000_000; a number >= 1_000_000 is that one seed), ``A-B`` or ``A,B,C``."""
-    from hyperloop_env.evaluation import parse_seed_spec
+    from hyperloop_env.metrics.evaluation import parse_seed_spec
 
     try:
         spec = parse_seed_spec(text)
@@ -32,7 +34,8 @@ def _parse_seeds(text: str) -> list[int]:
     return [spec] if spec >= cfg.EVAL_SEED_BASE else cfg.seed_list(spec)
 
 
-def _parse_scenarios(text: str) -> list[str]:
+def parse_scenarios(text: str) -> list[str]:
+    """Comma-separated scenario names (of :data:`hyperloop_env.envs.core.SCENARIOS`), as a list."""
     from hyperloop_env.envs.core import SCENARIOS
 
     names = [s.strip() for s in text.split(",") if s.strip()]
@@ -42,7 +45,8 @@ def _parse_scenarios(text: str) -> list[str]:
     return names
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
+    """An integer >= 1 (``1e5`` accepted: float notation of an integer)."""
     try:
         v = int(float(text)) if "e" in text.lower() else int(text)
     except ValueError:
@@ -70,10 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="algorithm (default ppo: the residual on LQG over the standard suite's conditions, "
                         "agents/hyperparams/ppo.yml); several, comma-separated (sac,ppo), make a sweep")
     r.add_argument("--env", default=None, help=f"env id (default {DEFAULT_ENV})")
-    r.add_argument("--timesteps", type=_positive_int, default=None, help="total env steps (overrides n_timesteps)")
+    r.add_argument("--timesteps", type=positive_int, default=None, help="total env steps (overrides n_timesteps)")
     r.add_argument("--seed", type=int, default=0, help="training seed (the envs use seed .. seed+n_envs-1, "
                                                         "all below 1_000_000)")
-    r.add_argument("--n-envs", type=_positive_int, default=None,
+    r.add_argument("--n-envs", type=positive_int, default=None,
                    help="parallel envs (PPO: the native batched vector env when > 1; SAC/TD3: DummyVecEnv copies)")
     r.add_argument("--residual", action="store_true", help="train a residual on the lead_pd controller")
     r.add_argument("--config", default=None, metavar="PATH", help="YAML overriding the default hyperparameters")
@@ -82,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", default=None, metavar="PATH",
                    help="continue a run: its directory (the newest complete checkpoint) or a checkpoint zip")
     r.add_argument("--device", default="cpu", help="torch device (default cpu: small MLPs run faster there)")
-    r.add_argument("--threads", type=_positive_int, default=1,
+    r.add_argument("--threads", type=positive_int, default=1,
                    help="torch CPU threads (default 1: fastest for these small networks)")
     r.add_argument("--verbose", type=int, choices=(0, 1, 2), default=0, help="SB3 verbosity")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -99,10 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--without-normalization", action="store_true",
                    help="--eval-only: the model was trained without VecNormalize; evaluate it although no "
                         "vecnormalize.pkl lies beside it (otherwise a missing file is an error)")
-    b.add_argument("--eval-seeds", type=_parse_seeds, default=None,
+    b.add_argument("--eval-seeds", type=parse_seeds, default=None,
                    help="final benchmark seeds: N (N seeds from 1_000_000), one seed S >= 1_000_000, A-B or "
                         "A,B,C (default benchmark_seeds)")
-    b.add_argument("--scenarios", type=_parse_scenarios, default=None,
+    b.add_argument("--scenarios", type=parse_scenarios, default=None,
                    help="final benchmark scenarios, comma-separated (default benchmark_scenarios)")
     b.add_argument("--no-benchmark", action="store_true", help="skip the final benchmark")
     return p
@@ -136,8 +140,8 @@ def main(argv=None) -> int:
     try:
         _setup_torch(args)
         if args.eval_only:
-            return _eval_only(args)
-        return _train(args)
+            return run_eval_only(args)
+        return run_training(args)
     except CLIError as e:
         parser.exit(e.code, f"{parser.prog}: error: {e}\n")
     except OutputDirError as e:

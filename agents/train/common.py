@@ -1,4 +1,4 @@
-"""What the :mod:`agents.train` modules share: the defaults, :class:`CLIError` and :func:`_warn`."""
+"""What the :mod:`agents.train` modules share: the defaults, :class:`CLIError` and :func:`warn`."""
 
 from __future__ import annotations
 
@@ -22,5 +22,6 @@ class CLIError(Exception):
         self.code = code
 
 
-def _warn(msg: str):
+def warn(msg: str):
+    """Print ``warning: msg`` to stderr (a user-facing warning of the command, not a Python warning)."""
     print(f"warning: {msg}", file=sys.stderr, flush=True)

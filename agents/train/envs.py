@@ -1,14 +1,22 @@
-"""The training environment: the env id (:func:`resolve_env_id`, :func:`env_short_name`), its
-arguments (:func:`cli_overrides`, :func:`complete_env_kwargs`) and the training VecEnv
-(:func:`make_train_env`)."""
+"""The training environment: the env id, its arguments, a probe env and the training VecEnv.
+
+The env id (:func:`resolve_env_id`, :func:`env_short_name`), its arguments (:func:`cli_overrides`,
+:func:`complete_env_kwargs`, :func:`parse_env_kwargs`), a probe env that checks them
+(:func:`probe_env`) and the training VecEnv (:func:`make_train_env`)."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
+import gymnasium as gym
+
+import hyperloop_env  # noqa: F401  (registers the env ids)
+
 from .. import config as cfg
-from .common import DEFAULT_ENV, CLIError, _warn
+from ..conditions import ConditionMixVecEnv
+from ..residual import ResidualWrapper, VecResidualWrapper
+from .common import DEFAULT_ENV, CLIError, warn
 
 
 # --------------------------------------------------------------------------- env
@@ -37,10 +45,6 @@ def cli_overrides(args) -> dict:
 
 def resolve_env_id(env_id: str | None) -> str:
     """A registered env id (``HyperloopPod-v1`` is accepted for ``hyperloop_env/HyperloopPod-v1``)."""
-    import gymnasium as gym
-
-    import hyperloop_env  # noqa: F401  (registers the ids)
-
     env_id = env_id or DEFAULT_ENV
     if env_id.startswith("hyperloop_env:"):
         env_id = env_id.split(":", 1)[1]
@@ -85,15 +89,11 @@ def parse_env_kwargs(text: str | None) -> dict:
 _GYM_SUFFIX = re.compile(r" was raised from the environment creator for .*$", re.S)
 
 
-def _probe_env(env_id: str, env_kwargs: dict, where: str | None = None):
+def probe_env(env_id: str, env_kwargs: dict, where: str | None = None):
     """``gym.make(env_id, **env_kwargs)``; a :class:`CLIError` with the env's own message if it refuses them.
 
     ``where``: the files / flags the env arguments came from, named in the message.
     """
-    import gymnasium as gym
-
-    import hyperloop_env  # noqa: F401  (registers the ids)
-
     try:
         return gym.make(env_id, **env_kwargs)
     except (TypeError, ValueError, gym.error.Error) as e:
@@ -112,13 +112,9 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecMonitor, VecNormalize
 
-    from ..residual import ResidualWrapper, VecResidualWrapper
-
     n_envs = int(hp["n_envs"])
     env_kwargs = dict(hp["env_kwargs"])
     if hp.get("conditions"):
-        from ..conditions import ConditionMixVecEnv
-
         group = min(int(hp.get("condition_group_size") or 8), n_envs)
         if n_envs % group:
             raise CLIError(f"n_envs ({n_envs}) must be a multiple of condition_group_size ({group})")
@@ -161,6 +157,6 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
         venv.training = True
     elif norm is not None:
         if vecnormalize_path is not None:
-            _warn(f"{vecnormalize_path} not found: normalisation statistics start afresh")
+            warn(f"{vecnormalize_path} not found: normalisation statistics start afresh")
         venv = VecNormalize(venv, **norm)
     return venv

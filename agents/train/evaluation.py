@@ -1,5 +1,7 @@
-"""The benchmark step: the final benchmark of the agent beside the classical controllers
-(:func:`run_final_benchmark`), its console summary, and ``--eval-only`` (:func:`_eval_only`).
+"""The benchmark step: the agent's final benchmark beside the classical controllers, and ``--eval-only``.
+
+The final benchmark (:func:`run_final_benchmark`, or on a suite :func:`run_final_suite`), its
+console summary (:func:`print_summary`), and ``--eval-only`` (:func:`run_eval_only`).
 
 The report is staged into an output directory the caller holds (the run directory, or
 ``--eval-only``'s directory of tool ``"benchmark"``), so it lands whole, is listed in that
@@ -12,15 +14,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hyperloop_env.outdir import OutputDirError
+from hyperloop_env.utils.outdir import OutputDir, OutputDirError
 
 from .. import config as cfg
 from ..policy import companion_files, detect_algo, load_policy
-from .common import BASELINES, CLIError, _warn
-from .envs import complete_env_kwargs, parse_env_kwargs, resolve_env_id
-from hyperloop_env.outdir import OutputDir
-
-from .rundir import _read_json, _read_run, seed_facts, training_seeds_of
+from .common import BASELINES, CLIError, warn
+from .envs import complete_env_kwargs, parse_env_kwargs, probe_env, resolve_env_id
+from .rundir import read_json_object, read_run, seed_facts, training_seeds_of
 
 
 # --------------------------------------------------------------------------- benchmark
@@ -34,7 +34,7 @@ def run_final_benchmark(agent_name: str, agent_policy, env_id: str, hp: dict, se
     ``training_seeds``: the seeds the agent was trained on (None: unknown), for the
     report's statement about held-out seeds.
     """
-    bench = _benchmark_module()
+    bench = benchmark_module()
     if bench is None:
         return None
     env_kwargs = dict(hp["env_kwargs"])
@@ -43,13 +43,13 @@ def run_final_benchmark(agent_name: str, agent_policy, env_id: str, hp: dict, se
         try:
             policies[name] = bench.make_baseline(name, env_id, env_kwargs)
         except Exception as e:  # noqa: BLE001 - a missing baseline must not cost the agent's evaluation
-            _warn(f"skipping baseline {name!r}: {type(e).__name__}: {e}")
+            warn(f"skipping baseline {name!r}: {type(e).__name__}: {e}")
     facts = seed_facts(seeds, training_seeds, training_seeds_complete)
     if facts["seeds_disjoint_from_training"] is False:
-        _warn(f"benchmark seeds {facts['seeds_overlapping_training']} were training seeds too: the report says "
+        warn(f"benchmark seeds {facts['seeds_overlapping_training']} were training seeds too: the report says "
               "they are not held out")
     elif facts["seeds_disjoint_from_training"] is None:
-        _warn("the training seeds of this model are unknown: the report cannot say the benchmark seeds are held out")
+        warn("the training seeds of this model are unknown: the report cannot say the benchmark seeds are held out")
     reference = "lead_pd" if "lead_pd" in policies else None
     print(f"benchmark: {', '.join(policies)} on {', '.join(scenarios)} x {len(seeds)} seeds "
           f"(lqr on observe='state': full-state feedback)", flush=True)
@@ -66,7 +66,7 @@ def run_final_suite(agent_name: str, model_path: Path, hp: dict, od: OutputDir, 
     leaderboard (and the per-condition report) is staged into the run directory ``od``, with the
     learning curve of ``evaluations.csv`` (figures/learning_curve.png) against the baselines on the
     in-training evaluation's own episodes (``env_id``: the run's env, default the suite's)."""
-    from hyperloop_env import suite as suite_mod
+    from hyperloop_env.benchmark import suite as suite_mod
 
     try:
         s = suite_mod.load_suite(hp["benchmark_suite"])
@@ -99,25 +99,24 @@ def _curve_baselines(hp: dict, env_id: str, board: dict) -> dict:
     scenarios and seeds), so that the lines compare with the curve: the suite's nominal condition has other
     seeds (there, LQG's 0.809 against 0.817 on the two default evaluation seeds). The suite's nominal figures
     if that cannot be evaluated (with a warning)."""
-    from hyperloop_env.benchmark import evaluate_summary, make_baseline
+    from hyperloop_env.benchmark.engine import evaluate_summary, make_baseline
 
     seeds, scenarios = cfg.seed_list(hp["eval_seeds"]), list(hp["eval_scenarios"])
     try:
         return {name: evaluate_summary(make_baseline(name, env_id, hp["env_kwargs"]), env_id, hp["env_kwargs"],
                                        scenarios, seeds)["wk_rms_m_s2"] for name in CURVE_BASELINES}
     except Exception as e:  # noqa: BLE001 - a figure's reference lines must not cost the run its leaderboard
-        _warn(f"learning curve: baselines on the evaluation episodes failed ({type(e).__name__}: {e}); "
+        warn(f"learning curve: baselines on the evaluation episodes failed ({type(e).__name__}: {e}); "
               "drawing the suite's nominal figures instead (other seeds)")
     nominal = board["condition_wk_rms_m_s2"]
     return {name: per["nominal"] for name, per in nominal.items() if "nominal" in per and name in CURVE_BASELINES}
 
 
 def _learning_curve(od: OutputDir, csv_path: Path, board: dict, hp: dict, env_id: str) -> None:
-    """figures/learning_curve.png from the in-training evaluations (when the report module can draw it)."""
-    from hyperloop_env import report
+    """figures/learning_curve.png from the in-training evaluations (when there are any)."""
+    from hyperloop_env.benchmark.figures import plot_learning_curve as plot
 
-    plot = getattr(report, "plot_learning_curve", None)
-    if plot is None or not csv_path.is_file():
+    if not csv_path.is_file():
         return
     lines = _curve_baselines(hp, env_id, board)
 
@@ -128,10 +127,11 @@ def _learning_curve(od: OutputDir, csv_path: Path, board: dict, hp: dict, env_id
     try:
         od.stage(build)
     except (OSError, ValueError) as e:  # a figure must not cost the run its leaderboard
-        _warn(f"no learning-curve figure: {type(e).__name__}: {e}")
+        warn(f"no learning-curve figure: {type(e).__name__}: {e}")
 
 
-def _print_summary(result: dict, agent_name: str):
+def print_summary(result: dict, agent_name: str):
+    """Print the mean Wk RMS of every controller and scenario of a benchmark result (the agent starred)."""
     summ = result.get("summary", {})
     lines = []
     for ctrl, by_sc in summ.items():
@@ -146,11 +146,12 @@ def _print_summary(result: dict, agent_name: str):
         print("\n".join(lines))
 
 
-def _benchmark_module():
+def benchmark_module():
+    """:mod:`hyperloop_env.benchmark`, or None (with a warning) if it cannot be imported."""
     try:
         from hyperloop_env import benchmark
     except ImportError as e:
-        _warn(f"hyperloop_env.benchmark is not importable ({e}); skipping evaluation")
+        warn(f"hyperloop_env.benchmark is not importable ({e}); skipping evaluation")
         return None
     return benchmark
 
@@ -158,7 +159,7 @@ def _benchmark_module():
 # --------------------------------------------------------------------------- --eval-only
 
 
-def _eval_only(args) -> int:
+def run_eval_only(args) -> int:
     """Benchmark a saved model into a new directory under ``--out`` (tool "benchmark"); trains nothing."""
     model_path = Path(args.eval_only)
     if not model_path.is_file():
@@ -170,11 +171,11 @@ def _eval_only(args) -> int:
     meta = {}
     if files["run_json"].is_file() and files["config"].is_file():
         try:
-            algo_r, env_id, _, run_hp = _read_run(files["run_dir"])
+            algo_r, env_id, _, run_hp = read_run(files["run_dir"])
             algo = algo or algo_r
-            meta = _read_json(files["run_json"])
+            meta = read_json_object(files["run_json"])
         except CLIError as e:
-            _warn(f"{e}; using the defaults")
+            warn(f"{e}; using the defaults")
     if algo is None:
         try:
             algo = detect_algo(model_path)
@@ -198,9 +199,7 @@ def _eval_only(args) -> int:
     except (ValueError, FileNotFoundError) as e:
         raise CLIError(str(e)) from None
     hp["env_kwargs"] = complete_env_kwargs(hp["env_kwargs"])
-    from .envs import _probe_env
-
-    _probe_env(env_id, hp["env_kwargs"], "--env-kwargs / the run's config").close()
+    probe_env(env_id, hp["env_kwargs"], "--env-kwargs / the run's config").close()
     # under --out (runs/), never beside the model: the shipped one lives in the package
     out = Path(args.out) / (args.name or f"eval_{files['run_dir'].name}_{model_path.stem}")
     od = OutputDir(out, "benchmark", overwrite=args.overwrite)
@@ -226,7 +225,7 @@ def _eval_only(args) -> int:
         raise CLIError(str(e)) from None
     if result is None:
         return 1
-    _print_summary(result, algo)
+    print_summary(result, algo)
     print(f"wrote {out / 'report.md'}, {out / 'metrics.json'}, {out / 'metrics.csv'}")
     return 0
 

@@ -1,5 +1,7 @@
-"""A new run, checked before anything is created: its settings (:func:`resolve_new_run`), the env and
-the residual base on a probe env (:func:`check_run`), and the model itself (:func:`build_model`).
+"""A new run, checked before anything is created: its settings, its env on a probe, its model.
+
+Its settings (:func:`resolve_new_run`), the env and the residual base on a probe env
+(:func:`check_run`), and the model itself (:func:`build_model`).
 
 Every command-line and config value is checked for type and range by :mod:`agents.config`
 (the message names the file or flag it came from, the key and the accepted range); what
@@ -15,8 +17,9 @@ import dataclasses
 import numpy as np
 
 from .. import config as cfg
-from .common import DEFAULT_ALGO, CLIError, _warn
-from .envs import (OVERRIDE_FLAGS, _probe_env, cli_overrides, complete_env_kwargs, env_short_name, make_train_env,
+from ..residual import make_base_controller
+from .common import DEFAULT_ALGO, CLIError, warn
+from .envs import (OVERRIDE_FLAGS, probe_env, cli_overrides, complete_env_kwargs, env_short_name, make_train_env,
                    resolve_env_id)
 
 
@@ -75,11 +78,9 @@ def resolve_new_run(args) -> RunSettings:
 def check_run(s: RunSettings, benchmark_seeds=None) -> None:
     """The env arguments and the residual base on a probe env; warnings for settings that waste a run."""
     hp = s.hp
-    probe = _probe_env(s.env_id, hp["env_kwargs"], where(s.sources, "env_kwargs"))
+    probe = probe_env(s.env_id, hp["env_kwargs"], where(s.sources, "env_kwargs"))
     try:
         if hp["residual"]:
-            from ..residual import make_base_controller
-
             try:
                 make_base_controller(hp["residual_base"], probe)
             except Exception as e:  # noqa: BLE001 - unknown controller name, or one that does not fit the env
@@ -93,7 +94,7 @@ def check_run(s: RunSettings, benchmark_seeds=None) -> None:
         src = where(s.sources, "conditions") or cfg.default_file_label(s.algo)
         spaces = None
         for k, cond in enumerate(hp["conditions"]):
-            env = _probe_env(s.env_id, {**hp["env_kwargs"], **cond}, f"{src}: conditions[{k}]")
+            env = probe_env(s.env_id, {**hp["env_kwargs"], **cond}, f"{src}: conditions[{k}]")
             try:
                 sp = (env.observation_space.shape, env.action_space.shape)
             finally:
@@ -103,7 +104,7 @@ def check_run(s: RunSettings, benchmark_seeds=None) -> None:
                                f"condition {spaces}: a mixture needs the same observation in every condition")
             spaces = sp
     if hp.get("benchmark_suite"):
-        from hyperloop_env.suite import SuiteError, load_suite
+        from hyperloop_env.benchmark.suite import SuiteError, load_suite
 
         src = where(s.sources, "benchmark_suite") or cfg.default_file_label(s.algo)
         try:
@@ -114,14 +115,14 @@ def check_run(s: RunSettings, benchmark_seeds=None) -> None:
             raise CLIError(f"{src}: benchmark_suite {hp['benchmark_suite']!r} runs on {suite.env_id}, this run trains "
                            f"on {s.env_id}")
     if s.algo in ("sac", "td3") and hp.get("learning_starts", 100) >= hp["n_timesteps"]:
-        _warn(f"learning_starts {hp.get('learning_starts')} >= n_timesteps {hp['n_timesteps']}: "
+        warn(f"learning_starts {hp.get('learning_starts')} >= n_timesteps {hp['n_timesteps']}: "
               f"{s.algo.upper()} will collect random actions only and never update its networks")
     train = set(s.training_seeds or ())  # a mixture draws below 1,000,000, which the evaluation seeds are not
     for what, seeds in (("eval_seeds (in-training evaluation)", cfg.seed_list(hp["eval_seeds"])),
                         ("benchmark seeds", benchmark_seeds or cfg.seed_list(hp["benchmark_seeds"]))):
         overlap = sorted(train & set(seeds))
         if overlap:
-            _warn(f"{what} {overlap} are training seeds too: those episodes are not held out")
+            warn(f"{what} {overlap} are training seeds too: those episodes are not held out")
 
 
 def build_model(s: RunSettings, device: str = "cpu", verbose: int = 0, env_seed: int | None = None,
@@ -134,7 +135,7 @@ def build_model(s: RunSettings, device: str = "cpu", verbose: int = 0, env_seed:
         model = cfg.algo_class(s.algo)(s.hp["policy"], venv, seed=s.seed, device=device, verbose=verbose, **kwargs)
     except Exception as e:  # noqa: BLE001 - SB3 and torch raise all kinds for arguments they cannot use
         venv.close()
-        ctor = sorted(cfg._constructor_args(s.algo) & set(s.hp))
+        ctor = sorted(cfg.constructor_args(s.algo) & set(s.hp))
         src = where(s.sources, *ctor, "policy") or cfg.default_file_label(s.algo)
         raise CLIError(f"{src}: cannot build {s.algo.upper()} from these hyperparameters: "
                        f"{type(e).__name__}: {e}") from None

@@ -1,4 +1,4 @@
-"""The run directory: an :class:`~hyperloop_env.outdir.OutputDir` of tool ``"train"``.
+"""The run directory: an :class:`~hyperloop_env.utils.outdir.OutputDir` of tool ``"train"``.
 
 * A new run writes a new directory (:func:`open_new_run`): ``<out>/<name>``, or ``<name>_2``,
   ``<name>_3``, ... when that one holds something (today's naming); never an existing run's.
@@ -11,9 +11,9 @@
 * The lock of the directory is held while the run writes, so a second writer (a second
   ``--resume``, an ``--eval-only`` into it) fails at once, naming the first.
 
-Also here: ``config.yml`` and ``run.json`` (:func:`_write_config`, :func:`_update_run_json`; ``run.json``
+Also here: ``config.yml`` and ``run.json`` (:func:`write_config`, :func:`update_run_json`; ``run.json``
 holds the run's training distribution, :mod:`agents.distribution`),
-reading a run back (:func:`_read_run`) and the checkpoint named by ``--resume`` (:func:`find_checkpoint`).
+reading a run back (:func:`read_run`) and the checkpoint named by ``--resume`` (:func:`find_checkpoint`).
 """
 
 from __future__ import annotations
@@ -24,13 +24,15 @@ import json
 import sys
 from pathlib import Path
 
-from hyperloop_env.outdir import LOCK_NAME, MANIFEST_NAME, OutputDir, OutputDirError, read_manifest
+import hyperloop_env
+from hyperloop_env.utils.io import read_json
+from hyperloop_env.utils.outdir import LOCK_NAME, MANIFEST_NAME, OutputDir, OutputDirError, read_manifest
 
 from .. import config as cfg
 from .. import distribution
 from ..policy import run_dir_of
 from .checkpoints import FORMAT, STATE_JSON, atomic_write_text, scan
-from .common import CHECKPOINT_PREFIX, CLIError, _warn
+from .common import CHECKPOINT_PREFIX, CLIError, warn
 
 TOOL = "train"
 
@@ -93,7 +95,7 @@ def _adopt_legacy(run_dir: Path) -> None:
 def write_adopted_manifest(path: Path, tool: str, files: list[str], who: str) -> None:
     """A manifest for a directory ``who`` wrote before it kept one, listing ``files`` (its own, by name).
 
-    The manifest's format is :mod:`hyperloop_env.outdir`'s; ``"adopted"`` marks it, so a
+    The manifest's format is :mod:`hyperloop_env.utils.outdir`'s; ``"adopted"`` marks it, so a
     run's unmarked checkpoints are not taken for the remains of an interrupted write.
     """
     now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
@@ -108,7 +110,7 @@ def check_run_dir(run_dir: Path, overwrite: bool = False) -> None:
     """``run_dir`` can be reopened by ``--resume`` (raises :class:`CLIError`; changes nothing)."""
     manifest = read_manifest(run_dir)
     if manifest is None:
-        return  # a run written before manifests: adopted by open_run (_read_run has checked it is one)
+        return  # a run written before manifests: adopted by open_run (read_run has checked it is one)
     try:
         OutputDir(run_dir, TOOL, overwrite=overwrite).check()
     except OutputDirError as e:
@@ -190,7 +192,7 @@ def open_new_run(out: Path, name: str):
             continue
         break
     if run != first:
-        _warn(f"{_describe_earlier(first)}; writing this run to {run}")
+        warn(f"{_describe_earlier(first)}; writing this run to {run}")
     try:
         yield od
     except BaseException:
@@ -223,7 +225,7 @@ def record_tree(od: OutputDir, sub: str) -> None:
 # --------------------------------------------------------------------------- config.yml, run.json
 
 
-def _write_config(od: OutputDir, algo: str, env_id: str, hp: dict):
+def write_config(od: OutputDir, algo: str, env_id: str, hp: dict):
     """``config.yml`` (the resolved hyperparameters), and in ``run.json`` the training distribution they make."""
     import yaml
 
@@ -232,7 +234,7 @@ def _write_config(od: OutputDir, algo: str, env_id: str, hp: dict):
               f"# Reuse with: python train.py --algo {algo} --env {env_id} --config {run_dir / 'config.yml'}\n")
     od.claim("config.yml")
     atomic_write_text(run_dir / "config.yml", header + yaml.safe_dump({env_id: hp}, sort_keys=False))
-    _update_run_json(od, training_distribution=_training_distribution(env_id, hp))
+    update_run_json(od, training_distribution=_training_distribution(env_id, hp))
 
 
 def _training_distribution(env_id: str, hp: dict) -> dict:
@@ -240,35 +242,33 @@ def _training_distribution(env_id: str, hp: dict) -> dict:
     try:
         return distribution.training_distribution(env_id, hp)
     except ValueError as e:  # the hyperparameters were checked already: a record must not stop the run
-        _warn(f"cannot record the training distribution in run.json: {e}")
+        warn(f"cannot record the training distribution in run.json: {e}")
         return distribution.unknown_distribution(f"train.py could not record it: {e}")
 
 
-def _versions() -> dict:
+def versions() -> dict:
+    """The versions of hyperloop_env, SB3, torch, gymnasium and Python (what ``run.json`` records)."""
     import gymnasium
     import stable_baselines3
     import torch
-
-    import hyperloop_env
 
     return {"hyperloop_env": hyperloop_env.__version__, "stable_baselines3": stable_baselines3.__version__,
             "torch": torch.__version__, "gymnasium": gymnasium.__version__, "python": sys.version.split()[0]}
 
 
-def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-        return data if isinstance(data, dict) else {}
-    except (OSError, ValueError):
-        return {}
+def read_json_object(path: Path) -> dict:
+    """The JSON object in ``path`` (``run.json``): {} when it is missing, unreadable or not an object."""
+    data = read_json(path)
+    return data if isinstance(data, dict) else {}
 
 
-def _update_run_json(od_or_dir, **fields):
+def update_run_json(od_or_dir, **fields):
+    """Set ``fields`` in ``run.json`` (of an :class:`OutputDir`, which claims it, or a directory); the new content."""
     run_dir = od_or_dir.path if isinstance(od_or_dir, OutputDir) else Path(od_or_dir)
     if isinstance(od_or_dir, OutputDir) and "run.json" not in od_or_dir.listed():
         od_or_dir.claim("run.json")
     path = run_dir / "run.json"
-    data = _read_json(path)
+    data = read_json_object(path)
     data.update(fields)
     if "training_distribution" in data:  # the long record last, after the run's facts
         data["training_distribution"] = data.pop("training_distribution")
@@ -280,11 +280,11 @@ def new_format(run_dir: Path) -> bool:
     """The run was created, in this directory, by a train.py that writes checkpoint markers (see
     :mod:`.checkpoints`): then a checkpoint without its marker is the remains of an interrupted write."""
     manifest = read_manifest(Path(run_dir)) or {}
-    return int(_read_json(Path(run_dir) / "run.json").get("checkpoint_format", 0)) >= FORMAT and \
+    return int(read_json_object(Path(run_dir) / "run.json").get("checkpoint_format", 0)) >= FORMAT and \
         manifest.get("tool") == TOOL and "adopted" not in manifest
 
 
-def _read_run(run_dir: Path) -> tuple[str, str, int, dict]:
+def read_run(run_dir: Path) -> tuple[str, str, int, dict]:
     """(algo, env_id, seed, hyperparameters) of an existing run directory."""
     import yaml
 

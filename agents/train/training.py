@@ -1,7 +1,9 @@
-"""The training run: the model being trained as a controller (:func:`live_policy`), the
-callbacks (checkpoints, in-training evaluation, torch threads), a new run (:func:`_train`),
-``--resume`` (:func:`_resume`) and what both share (:func:`_learn`: learn, stop on SIGINT or
-SIGTERM with a checkpoint, save, then the final benchmark).
+"""The training run: a new run or ``--resume``, its callbacks, and the model being trained as a controller.
+
+The model being trained as a controller (:func:`live_policy`), the callbacks (checkpoints,
+in-training evaluation, torch threads), a new run (:func:`run_training`), ``--resume``
+(:func:`_resume`) and what both share (:func:`_learn`: learn, stop on SIGINT or SIGTERM with a
+checkpoint, save, then the final benchmark).
 
 A resumed run continues from the newest complete checkpoint exactly as an uninterrupted
 run would (same training envs mid-episode, same random numbers, same evaluation seeds;
@@ -21,16 +23,17 @@ import time
 from pathlib import Path
 
 from .. import config as cfg
-from ..policy import ObsNormalizer, TrainedPolicy, load_model, load_policy
+from ..policy import ObsNormalizer, TrainedPolicy, load_model, load_policy, run_dir_of
+from ..residual import ResidualPolicy, make_base_controller
 from .checkpoints import (FORMAT, Checkpoint, atomic_write, atomic_write_text, checkpoint_of_zip, clean_up,
                           load_trainer_state, names, restore_envs, restore_random_state, save_checkpoint, scan,
                           steps_of)
-from .common import EXIT_INTERRUPTED, CLIError, _warn
-from .envs import make_train_env, resolve_env_id
-from .evaluation import _benchmark_module, _print_summary, run_final_benchmark, run_final_suite
-from .rundir import (_read_json, _read_run, _update_run_json, _versions, _write_config, check_new_run, check_run_dir,
-                     new_format, open_new_run, open_run, record_tree)
+from .common import EXIT_INTERRUPTED, CLIError, warn
+from .envs import make_train_env, probe_env, resolve_env_id
+from .evaluation import benchmark_module, print_summary, run_final_benchmark, run_final_suite
 from .prepare import RunSettings, build_model, check_run, resolve_new_run
+from .rundir import (check_new_run, check_run_dir, new_format, open_new_run, open_run, read_json_object, read_run,
+                     record_tree, update_run_json, versions, write_config)
 
 
 # --------------------------------------------------------------------------- policies
@@ -38,8 +41,6 @@ from .prepare import RunSettings, build_model, check_run, resolve_new_run
 
 def live_policy(model, hp: dict, base_controller=None):
     """The model being trained as a controller on raw observations (normalisation snapshot now)."""
-    from ..residual import ResidualPolicy
-
     observe = hp["env_kwargs"].get("observe", "sensors")
     import torch
 
@@ -116,7 +117,7 @@ def _callbacks():
                 s = self.evaluate(live_policy(self.model, self.hp, self.base), self.env_id, self.hp["env_kwargs"],
                                   self.scenarios, self.seeds)
             except Exception as e:  # noqa: BLE001 - an evaluation failure must not lose the training run
-                _warn(f"in-training evaluation failed ({type(e).__name__}: {e}); evaluation turned off")
+                warn(f"in-training evaluation failed ({type(e).__name__}: {e}); evaluation turned off")
                 self._next = math.inf
                 return True
             for k in ("wk_rms_m_s2", "contacts", "mean_reward"):
@@ -175,7 +176,7 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # --------------------------------------------------------------------------- a new run
 
 
-def _train(args) -> int:
+def run_training(args) -> int:
     """A new run (or ``--resume``): checked whole before its directory is created."""
     if args.resume is not None:
         return _resume(args)
@@ -186,10 +187,10 @@ def _train(args) -> int:
     venv, model = build_model(s, args.device, args.verbose)
     try:
         with open_new_run(Path(args.out), s.name) as od:
-            _write_config(od, s.algo, s.env_id, s.hp)
-            _update_run_json(od, algo=s.algo, env_id=s.env_id, seed=s.seed, name=od.path.name,
+            write_config(od, s.algo, s.env_id, s.hp)
+            update_run_json(od, algo=s.algo, env_id=s.env_id, seed=s.seed, name=od.path.name,
                              residual=s.hp["residual"], created=datetime.datetime.now().isoformat(timespec="seconds"),
-                             argv=sys.argv[1:], versions=_versions(), checkpoint_format=FORMAT,
+                             argv=sys.argv[1:], versions=versions(), checkpoint_format=FORMAT,
                              training_seeds=s.training_seeds, eval_seeds=cfg.seed_list(s.hp["eval_seeds"]),
                              **({"training_seeds_below": cfg.EVAL_SEED_BASE} if s.hp.get("conditions") else {}))
             return _learn(od, model, venv, s, args, resumed=False)
@@ -205,14 +206,12 @@ def _resume(args) -> int:
     if target.is_file():
         if target.suffix != ".zip":
             raise CLIError(f"--resume expects a run directory or a checkpoint .zip, got {target}")
-        from ..policy import run_dir_of
-
         run_dir = run_dir_of(target)
     elif target.is_dir():
         run_dir = target
     else:
         raise CLIError(f"--resume: no such run directory or checkpoint: {target}")
-    algo, env_id, seed, hp = _read_run(run_dir)
+    algo, env_id, seed, hp = read_run(run_dir)
     env_id = resolve_env_id(env_id)
     if args.algo and args.algo != algo:
         raise CLIError(f"--algo {args.algo} does not match the run's algorithm {algo} ({run_dir})")
@@ -220,7 +219,7 @@ def _resume(args) -> int:
                               ("--config", args.config), ("--name", args.name), ("--env-kwargs", args.env_kwargs))
                if v]
     if ignored:
-        _warn(f"--resume takes the run's own settings; ignoring {', '.join(ignored)}")
+        warn(f"--resume takes the run's own settings; ignoring {', '.join(ignored)}")
     if args.timesteps:
         hp["n_timesteps"] = int(args.timesteps)
     conf = str(run_dir / "config.yml")
@@ -236,9 +235,9 @@ def _resume(args) -> int:
         if removed:
             print(f"removed what an interrupted write left in {run_dir}: {', '.join(removed)}", flush=True)
         for n, why in sorted(found.damaged.items()):
-            _warn(f"checkpoint {n} is damaged ({why}): not resumed from, left in place")
+            warn(f"checkpoint {n} is damaged ({why}): not resumed from, left in place")
         c = _chosen_checkpoint(target, run_dir, found)
-        meta = _read_json(run_dir / "run.json")
+        meta = read_json_object(run_dir / "run.json")
         training_seeds = meta.get("training_seeds") or s.training_seeds  # None: a mixture (drawn below 1,000,000)
         training_seeds = None if training_seeds is None else list(training_seeds)
         restore_noise = None
@@ -289,15 +288,15 @@ def _resume(args) -> int:
                 restore_random_state(model, trainer)
                 restore_noise = trainer.get("action_noise")
             for line in lost:
-                _warn(f"resume: {line}")
+                warn(f"resume: {line}")
             how = "exactly where it stopped" if not lost else "see the warnings above for what is lost"
             print(f"resuming {run_dir} from {c.model.name} at {steps} steps ({how})", flush=True)
         try:
             _supersede(od, found, steps)
             fields = {"training_seeds": None if training_seeds is None else sorted(training_seeds), "finished": False}
             if args.timesteps:
-                _write_config(od, algo, env_id, hp)
-            _update_run_json(od, **fields)
+                write_config(od, algo, env_id, hp)
+            update_run_json(od, **fields)
             return _learn(od, model, venv, s, args, resumed=True, restore_noise=restore_noise)
         finally:
             venv.close()
@@ -321,7 +320,7 @@ def _chosen_checkpoint(target: Path, run_dir: Path, found) -> Checkpoint | None:
         return found.complete[-1]
     if (run_dir / "model.zip").is_file():
         vn = run_dir / "vecnormalize.pkl"
-        _warn(f"no checkpoint in {run_dir / 'checkpoints'}; resuming from {run_dir / 'model.zip'}")
+        warn(f"no checkpoint in {run_dir / 'checkpoints'}; resuming from {run_dir / 'model.zip'}")
         return Checkpoint(-1, run_dir / "model.zip", vn if vn.is_file() else None, None, None, marked=False)
     return None
 
@@ -390,14 +389,11 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
     flag = {"stop": None, "saved": None, "saved_steps": None}
     callbacks = [CheckpointEvery(hp["checkpoint_freq"], ckpt_dir, od, flag, restore_noise)]
     if hp["eval_freq"] > 0:
-        bench = _benchmark_module()
+        bench = benchmark_module()
         if bench is not None:
             base = None
             if hp["residual"]:
-                from ..residual import make_base_controller
-                from .envs import _probe_env
-
-                probe = _probe_env(env_id, hp["env_kwargs"])
+                probe = probe_env(env_id, hp["env_kwargs"])
                 base = make_base_controller(hp["residual_base"], probe)
                 probe.close()
             od.claim("evaluations.csv")
@@ -423,7 +419,7 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
                 import rich  # noqa: F401
                 import tqdm  # noqa: F401
             except ImportError:
-                _warn("tqdm and rich are needed for the progress bar; training without it")
+                warn("tqdm and rich are needed for the progress bar; training without it")
                 progress = False
         print(f"training {algo.upper()} on {env_id} for {remaining} steps "
               f"({hp['n_envs']} env{'s' if hp['n_envs'] > 1 else ''}{', residual' if hp['residual'] else ''}) "
@@ -445,12 +441,12 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
             if flag["saved"] is None:  # learn reached its end before the next iteration: the state is whole here
                 flag["saved"] = save_checkpoint(model, ckpt_dir, od, interrupted=True)
                 flag["saved_steps"] = int(model.num_timesteps)
-            _update_run_json(od, num_timesteps=flag["saved_steps"], last_session_steps_per_s=steps / max(dt, 1e-9))
+            update_run_json(od, num_timesteps=flag["saved_steps"], last_session_steps_per_s=steps / max(dt, 1e-9))
             record_tree(od, "tb")
             print(f"saved {flag['saved']} ({flag['saved_steps']} steps); continue with: "
                   f"python train.py --resume {run_dir}", file=sys.stderr, flush=True)
             return EXIT_INTERRUPTED
-        _update_run_json(od, num_timesteps=int(model.num_timesteps), last_session_steps_per_s=steps / max(dt, 1e-9))
+        update_run_json(od, num_timesteps=int(model.num_timesteps), last_session_steps_per_s=steps / max(dt, 1e-9))
     else:
         print(f"{run_dir}: already at {model.num_timesteps} >= n_timesteps {hp['n_timesteps']} steps; "
               "nothing to train", flush=True)
@@ -463,7 +459,7 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
     if vn is not None:
         od.claim("vecnormalize.pkl")
         atomic_write(run_dir / "vecnormalize.pkl", lambda p: vn.save(str(p)))
-    _update_run_json(od, num_timesteps=int(model.num_timesteps), finished=True,
+    update_run_json(od, num_timesteps=int(model.num_timesteps), finished=True,
                      stable_baselines3=stable_baselines3.__version__)
     record_tree(od, "tb")
     print(f"saved {run_dir / 'model.zip'}", flush=True)
@@ -478,7 +474,7 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
         seeds = args.eval_seeds or cfg.seed_list(hp["benchmark_seeds"])
         scenarios = args.scenarios or hp["benchmark_scenarios"]
         agent = algo + ("_residual" if hp["residual"] else "")
-        meta = _read_json(run_dir / "run.json")
+        meta = read_json_object(run_dir / "run.json")
         if hp.get("benchmark_suite") and not (args.eval_seeds or args.scenarios):
             run_final_suite(agent, run_dir / "model.zip", hp, od, progress=not args.no_progress, env_id=env_id)
             return 0
@@ -486,6 +482,6 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
                                      meta.get("training_seeds") or s.training_seeds, progress=not args.no_progress,
                                      training_seeds_complete="training_seeds" in meta)
         if result is not None:
-            _print_summary(result, agent)
+            print_summary(result, agent)
             print(f"wrote {run_dir / 'report.md'}, {run_dir / 'metrics.json'}, {run_dir / 'metrics.csv'}")
     return 0

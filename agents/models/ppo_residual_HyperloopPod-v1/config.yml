@@ -1,5 +1,5 @@
 # Resolved ppo hyperparameters of this run (defaults + --config + flags).
-# Reuse with: python train.py --algo ppo --env hyperloop_env/HyperloopPod-v1 --config runs/ppo_HyperloopPod_0/config.yml
+# Reuse with: python train.py --algo ppo --env hyperloop_env/HyperloopPod-v1 --config agents/models/ppo_residual_HyperloopPod-v1/config.yml
 hyperloop_env/HyperloopPod-v1:
   n_timesteps: 5000000
   policy: MlpPolicy

@@ -1,5 +1,5 @@
 # Resolved sac hyperparameters of this run (defaults + --config + flags).
-# Reuse with: python train.py --algo sac --env hyperloop_env/HyperloopPod-v0 --config runs/sac_HyperloopPod_0_200k/config.yml
+# Reuse with: python train.py --algo sac --env hyperloop_env/HyperloopPod-v0 --config agents/models/sac_HyperloopPod-v0/config.yml
 hyperloop_env/HyperloopPod-v0:
   n_timesteps: 200000
   policy: MlpPolicy

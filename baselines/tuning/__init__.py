@@ -8,7 +8,7 @@ defaults stay reachable as ``lqr_default`` (:mod:`baselines.plugin`) and as
 The procedure (version :data:`TUNING_VERSION`)
 ----------------------------------------------
 Objective: the mean ISO 2631-1 Wk-weighted r.m.s. body acceleration of the project's
-evaluator (:func:`hyperloop_env.evaluation.rollout`, :func:`~hyperloop_env.evaluation.episode_metrics`)
+evaluator (:func:`hyperloop_env.metrics.evaluation.rollout`, :func:`~hyperloop_env.metrics.evaluation.episode_metrics`)
 over TRAINING seeds (default 0–9, all below ``EVAL_SEED_BASE``), one 5 s episode each
 on ``roughness``, with the full-state ``lqr``. Constraint: no episode may end early,
 and with a margin of :data:`SAFETY_MARGIN` (10 %) of each limit's distance from
@@ -53,6 +53,10 @@ With no entry for the configuration, the benchmark's ``lqr`` and ``lqg``
 user cache; ``HYPERLOOP_ENV_LQR_AUTOTUNE=0`` makes them use the defaults with a
 warning instead. ``python -m baselines.tuning --env ID --env-kwargs JSON`` tunes a
 configuration with the full budget beforehand.
+
+Importing this module (``import baselines`` does) registers :func:`make_tuned_controller` as
+what ``make_controller("lqr" | "lqg", env, tuned=True)`` builds
+(:data:`baselines.controllers.TUNED_CONTROLLERS`).
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import functools
 import json
 import math
 import os
@@ -68,24 +73,29 @@ import time
 import warnings
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
-from .tuning_cache import (  # noqa: F401 - the configuration key and the cache, re-exported here
+import hyperloop_env
+from hyperloop_env.metrics.evaluation import EVAL_SEED_BASE, episode_metrics, parse_seed_spec, rollout
+
+from ..base import env_spec
+from ..controllers import make_controller, register_tuned
+from ..lqr import lqr_options
+from .cache import (  # noqa: F401 - the configuration key and the cache, re-exported here
     CACHE_DIR_ENV,
     CACHE_FILE,
     EPISODE_S,
+    SET_BY_TUNING,
     TUNING_VERSION,
-    _SET_BY_TUNING,
-    _find_config,
-    _plain,
-    _read,
-    _write,
     config_identity,
     config_key,
     env_arguments,
     lookup,
     package_cache_path,
+    plain,
     user_cache_path,
+    write_entry,
 )
 
 __all__ = [
@@ -108,13 +118,13 @@ __all__ = [
     "main",
 ]
 
-#: training seeds of the objective (below hyperloop_env.evaluation.EVAL_SEED_BASE)
+#: training seeds of the objective (below hyperloop_env.metrics.evaluation.EVAL_SEED_BASE)
 DEFAULT_SEEDS = tuple(range(10))
 #: evaluations of the full procedure (the CLI's default)
 DEFAULT_BUDGET = 80
 #: evaluations when the benchmark meets a configuration without a cache entry
 AUTO_TUNE_BUDGET = 30
-#: the scenario of the objective (its episode length: EPISODE_S, from baselines.tuning_cache)
+#: the scenario of the objective (its episode length: EPISODE_S, from baselines.tuning.cache)
 SCENARIO = "roughness"
 #: the constraint's margin: a fraction of each limit's distance from equilibrium
 SAFETY_MARGIN = 0.1
@@ -189,7 +199,7 @@ class TuningResult:
 
 
 def _tuning_kwargs(env_kwargs: dict, control_dt_s: float) -> dict:
-    kw = {k: v for k, v in dict(env_kwargs or {}).items() if k not in _SET_BY_TUNING and k != "max_episode_steps"}
+    kw = {k: v for k, v in dict(env_kwargs or {}).items() if k not in SET_BY_TUNING and k != "max_episode_steps"}
     kw["episode_s"] = EPISODE_S
     kw["max_episode_steps"] = int(round(EPISODE_S / control_dt_s))
     return kw
@@ -197,12 +207,6 @@ def _tuning_kwargs(env_kwargs: dict, control_dt_s: float) -> dict:
 
 def evaluate_options(env_id: str, env_kwargs: dict, options: dict, seeds) -> Trial:
     """The objective and the constraint of the full-state ``lqr`` with ``options`` (see the module docstring)."""
-    import gymnasium as gym
-
-    from hyperloop_env.evaluation import episode_metrics, rollout
-
-    from .controllers import make_controller
-
     probe = gym.make(env_id, observe="state", **env_kwargs)
     try:
         try:
@@ -240,7 +244,7 @@ def _search(evaluate, canonical, default_options: dict, fixed: dict, physical: b
     trials: dict = {}
 
     def run(opts):
-        k = json.dumps(_plain(canonical(opts)), sort_keys=True)
+        k = json.dumps(plain(canonical(opts)), sort_keys=True)
         if k not in trials:
             if len(trials) >= budget:
                 return None
@@ -321,13 +325,6 @@ def tune_lqr(env_id: str | None = None, env_kwargs: dict | None = None, seeds=DE
     verbose
         Print each evaluation (to stderr).
     """
-    import gymnasium as gym
-
-    import hyperloop_env
-    from hyperloop_env.evaluation import EVAL_SEED_BASE
-
-    from .controllers import env_spec, lqr_options
-
     env_id = env_id or hyperloop_env.POD_ID
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
@@ -338,7 +335,7 @@ def tune_lqr(env_id: str | None = None, env_kwargs: dict | None = None, seeds=DE
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 1:
         raise ValueError(f"tune_lqr: budget must be an integer >= 1 (evaluations), got {budget!r}")
     probe = gym.make(env_id, observe="state", **{k: v for k, v in dict(env_kwargs or {}).items()
-                                                 if k not in _SET_BY_TUNING and k != "max_episode_steps"})
+                                                 if k not in SET_BY_TUNING and k != "max_episode_steps"})
     try:
         identity = config_identity(probe, env_id)
         spec = env_spec(probe)
@@ -374,14 +371,14 @@ def tune_lqr(env_id: str | None = None, env_kwargs: dict | None = None, seeds=DE
                       stacklevel=2)
         best = reference
     options = {k: v for k, v in best.options.items() if v is not None or k == "damper_coefficient_N_s_per_m"}
-    result = TuningResult(key=key, env_id=env_id, options=_plain(options), wk_rms_m_s2=best.wk_rms_m_s2,
+    result = TuningResult(key=key, env_id=env_id, options=plain(options), wk_rms_m_s2=best.wk_rms_m_s2,
                           default_wk_rms_m_s2=reference.wk_rms_m_s2, seeds=seeds, budget=int(budget),
                           evaluations=len(trials), elapsed_s=elapsed, cached=False, source="tuned",
                           identity=identity, trials=tuple(trials))
     if cache:
         path = Path(cache_dir) / CACHE_FILE if cache_dir is not None else user_cache_path()
         try:
-            _write(path, key, result.entry())
+            write_entry(path, key, result.entry())
             result = dataclasses.replace(result, source=str(path))
         except OSError as e:
             warnings.warn(f"tune_lqr: could not write the cache {path} ({e}); the result is not cached", stacklevel=2)
@@ -433,8 +430,6 @@ def tuned_lqr_options(env, auto_tune: bool | None = None, budget: int = AUTO_TUN
 
 def make_tuned_controller(name: str, env, **options):
     """``lqr`` with the tuned options for ``env`` (``options`` override them), or ``lqg`` on its gain."""
-    from .controllers import make_controller
-
     if name == "lqr":
         return make_controller("lqr", env, **dict(tuned_lqr_options(env), **options))
     if name == "lqg":
@@ -442,6 +437,11 @@ def make_tuned_controller(name: str, env, **options):
             options = dict(options, lqr_options=tuned_lqr_options(env, undelayed=True))
         return make_controller("lqg", env, **options)
     raise ValueError(f"only lqr and lqg are tuned, not {name!r}")
+
+
+# what make_controller(name, env, tuned=True) builds (baselines.controllers.TUNED_CONTROLLERS)
+register_tuned("lqr", functools.partial(make_tuned_controller, "lqr"))
+register_tuned("lqg", functools.partial(make_tuned_controller, "lqg"))
 
 
 # ---------------------------------------------------------------------------
@@ -464,8 +464,6 @@ def build_parser():
 
 
 def main(argv=None) -> int:
-    from hyperloop_env.evaluation import parse_seed_spec
-
     args = build_parser().parse_args(argv)
     try:
         env_kwargs = json.loads(args.env_kwargs)
@@ -483,7 +481,7 @@ def main(argv=None) -> int:
         print(f"baselines.tuning: error: {e}", file=sys.stderr)
         return 2
     if args.package_data:
-        _write(package_cache_path(), res.key, res.entry())
+        write_entry(package_cache_path(), res.key, res.entry())
         where = str(package_cache_path())
     else:
         where = res.source
@@ -493,6 +491,3 @@ def main(argv=None) -> int:
                       "elapsed_s": round(res.elapsed_s, 1)}, indent=1))
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

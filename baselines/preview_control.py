@@ -18,8 +18,8 @@ State ``X = [x, w, d]``:
   ``damping_N_s_per_m``), or, with ``damper_lag=True``, ``b_s v + u_d`` with ``u_d`` its
   realised command (the state of its lag, appended to x) following the law ``(c − b_s) v``.
 * ``w``: the states of the ISO 2631-1 Wk filter of the evaluator
-  (:func:`hyperloop_env.criteria.weighting_sos` at 1/h, the digital filter that
-  :func:`hyperloop_env.evaluation.episode_metrics` applies), driven by the body
+  (:func:`hyperloop_env.metrics.criteria.weighting_sos` at 1/h, the digital filter that
+  :func:`hyperloop_env.metrics.evaluation.episode_metrics` applies), driven by the body
   acceleration the env reports, the mean over the step ``a_k = (ż_s,k+1 − ż_s,k)/h``.
 * ``d = [d_1 … d_N]``, ``d_i = z_t(k+i) − z_t(k)``: the preview, relative to the track now.
   One step later the window has moved by one: ``d_i ← d_(i+1) − d_1``, and the farthest
@@ -51,7 +51,7 @@ Cost (:class:`PreviewWeights`), per step
 Wk filter's output for ``a_k`` (the square of what the evaluator's Wk RMS averages), Δ the
 suspension travel and z_p − z_t the gap deviation at step k. It is ``|C_z X + D_z a|²``;
 ``Q = C_zᵀC_z``, ``S = C_zᵀD_z``, ``R = D_zᵀD_z``. The average cost of the optimal loop under
-the disturbance model is ``σ_ω² G_ωᵀ P G_ω`` (``trace(P W)``, tests/test_preview_control.py).
+the disturbance model is ``σ_ω² G_ωᵀ P G_ω`` (``trace(P W)``, tests/baselines/test_preview_control.py).
 """
 
 from __future__ import annotations
@@ -61,9 +61,10 @@ import math
 
 import numpy as np
 
-from .controllers import Controller, EnvSpec, _find_core, env_spec
+from hyperloop_env import plugins
+
+from .base import Controller, EnvSpec, env_spec, find_core
 from .preview_model import (  # noqa: F401 - the design model and its LQR, re-exported here
-    _STATE_SCALES,
     DEFAULT_SOFT_DAMPING_N_S_PER_M,
     PreviewLQRDesign,
     PreviewModel,
@@ -110,7 +111,7 @@ def preview_env_spec(env) -> tuple[EnvSpec, int]:
     kernel's, then the preview), and the preview steps per corner that the env gives.
     """
     spec = env_spec(env)
-    core = _find_core(env)
+    core = find_core(env)
     return dataclasses.replace(spec, n_obs=int(core.n_obs_env)), int(core.preview_steps)
 
 
@@ -326,8 +327,6 @@ class PreviewLQR(PreviewStateFeedback):
 
 def register() -> None:
     """Register ``preview_lqr`` in :mod:`hyperloop_env.plugins` (``observe="state"``, 0.5 s of preview)."""
-    from hyperloop_env import plugins
-
     def make_preview_lqr(env, **options):
         return PreviewLQR(env, **options)
 

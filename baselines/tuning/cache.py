@@ -1,7 +1,9 @@
-"""The tuning's configuration key and its cache (see :mod:`baselines.tuning`, which re-exports every name here).
+"""The tuning's configuration key (what the tuned ``lqr`` options depend on) and its cache of tuned options.
 
 :func:`config_identity` reads what the tuned ``lqr`` options depend on from an env, :func:`config_key`
-hashes it with :data:`TUNING_VERSION`, and :func:`lookup` finds an entry in the shipped or the user cache.
+hashes it with :data:`TUNING_VERSION`, and :func:`lookup` finds an entry in the shipped or the user cache
+(:func:`read_cache`, :func:`write_entry`: one cache file). :mod:`baselines.tuning` uses them and
+re-exports the names of its own ``__all__``.
 """
 
 from __future__ import annotations
@@ -15,6 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+import hyperloop_env
+from hyperloop_env.envs import tasks
+from hyperloop_env.envs.config import EnvConfig
+
+from ..base import find_core
+
 __all__ = [
     "TUNING_VERSION",
     "EPISODE_S",
@@ -26,6 +34,11 @@ __all__ = [
     "user_cache_path",
     "package_cache_path",
     "lookup",
+    "SET_BY_TUNING",
+    "find_config",
+    "plain",
+    "read_cache",
+    "write_entry",
 ]
 
 #: version of the procedure: part of the cache key (bump it when the procedure changes)
@@ -36,17 +49,15 @@ EPISODE_S = 5.0
 CACHE_DIR_ENV = "HYPERLOOP_ENV_CACHE_DIR"
 CACHE_FILE = "lqr_tuned.json"
 #: env arguments the tuning's rollouts set themselves
-_SET_BY_TUNING = ("observe", "scenario", "episode_s", "render_mode")
+SET_BY_TUNING = ("observe", "scenario", "episode_s", "render_mode")
 
 
 # ---------------------------------------------------------------------------
 # The configuration and its key
 
 
-def _find_config(env, depth=0):
+def find_config(env, depth=0):
     """The EnvConfig and the env id behind a single env, a vector env or an SB3 VecEnv (or (None, None))."""
-    from hyperloop_env.envs.config import EnvConfig
-
     if depth > 16 or env is None:
         return None, None
     spec = getattr(env, "spec", None)
@@ -65,7 +76,7 @@ def _find_config(env, depth=0):
     for inner in candidates:
         if inner is None or inner is env:
             continue
-        cfg, env_id = _find_config(inner, depth + 1)
+        cfg, env_id = find_config(inner, depth + 1)
         if cfg is not None:
             return cfg, env_id or getattr(spec, "id", None)
     return None, None
@@ -73,31 +84,27 @@ def _find_config(env, depth=0):
 
 def env_arguments(env) -> tuple[str, dict]:
     """``(env_id, env_kwargs)`` that rebuild ``env``'s configuration (for the tuning's own rollouts)."""
-    import hyperloop_env
-
-    from .controllers import _find_core
-
-    cfg, env_id = _find_config(env)
+    cfg, env_id = find_config(env)
     if cfg is None:
-        core = _find_core(env)
+        core = find_core(env)
         if core is None:
             raise ValueError(f"cannot find a hyperloop_env configuration in {type(env).__name__}")
         raise ValueError(f"cannot read the configuration of {type(env).__name__} (no EnvConfig): tune it with "
                          "tune_lqr(env_id, env_kwargs) or the CLI")
     if env_id is None:
         env_id = hyperloop_env.POD_ID if cfg.n_corners == 2 else hyperloop_env.QUARTER_ID
-    kw = {name: getattr(cfg, name) for name in cfg.field_names() if name not in _SET_BY_TUNING}
+    kw = {name: getattr(cfg, name) for name in cfg.field_names() if name not in SET_BY_TUNING}
     return env_id, kw
 
 
-def _plain(x):
+def plain(x):
     """A JSON-able, canonical form of a configuration value."""
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return {f.name: _plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
+        return {f.name: plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in sorted(x.items())}
+        return {str(k): plain(v) for k, v in sorted(x.items())}
     if isinstance(x, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in x]
+        return [plain(v) for v in x]
     if isinstance(x, (bool, np.bool_)):
         return bool(x)
     if isinstance(x, (int, np.integer)):
@@ -118,16 +125,11 @@ def config_identity(env, env_id: str | None = None, sensor_delay_steps: int | No
     form, the domain randomisation and the episode-end limits (travel, minimum and
     maximum gap, pitch).
     """
-    import hyperloop_env
-    from hyperloop_env import tasks
-
-    from .controllers import _find_core
-
-    core = _find_core(env)
+    core = find_core(env)
     if core is None:
         raise ValueError(f"cannot find a hyperloop_env simulation core in {type(env).__name__}")
     if env_id is None:
-        _, env_id = _find_config(env)
+        _, env_id = find_config(env)
     if env_id is None:
         env_id = hyperloop_env.POD_ID if core.n_corners == 2 else hyperloop_env.QUARTER_ID
     if core._profile is None:
@@ -135,7 +137,7 @@ def config_identity(env, env_id: str | None = None, sensor_delay_steps: int | No
     else:
         profile = [round(core._profile(float(t))[0], 12) for t in np.linspace(0.0, EPISODE_S, 21)]
     t = core.task
-    return _plain({
+    return plain({
         "env_id": env_id,
         "n_corners": core.n_corners,
         "actuators": core.actuators,
@@ -178,10 +180,11 @@ def user_cache_path() -> Path:
 
 def package_cache_path() -> Path:
     """The entries the package ships (``baselines/data/lqr_tuned.json``)."""
-    return Path(__file__).resolve().parent / "data" / CACHE_FILE
+    return Path(__file__).resolve().parents[1] / "data" / CACHE_FILE
 
 
-def _read(path: Path) -> dict:
+def read_cache(path: Path) -> dict:
+    """The entries of the cache file ``path`` ({} if it is missing; unreadable: {} with a warning)."""
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -193,10 +196,10 @@ def _read(path: Path) -> dict:
     return entries if isinstance(entries, dict) else {}
 
 
-def _write(path: Path, key: str, entry: dict) -> None:
+def write_entry(path: Path, key: str, entry: dict) -> None:
     """Add ``entry`` under ``key`` (read, update, write a temporary file, rename: never a half-written file)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    entries = _read(path)
+    entries = read_cache(path)
     entries[key] = entry
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps({"format": 1, "entries": dict(sorted(entries.items()))}, indent=1, sort_keys=True)
@@ -206,9 +209,9 @@ def _write(path: Path, key: str, entry: dict) -> None:
 
 def lookup(key: str, cache_dir: str | os.PathLike | None = None) -> dict | None:
     """The cache entry of ``key``: the package's, else the user cache's (or ``cache_dir``'s); None if neither."""
-    entry = _read(package_cache_path()).get(key)
+    entry = read_cache(package_cache_path()).get(key)
     if entry is not None:
         return dict(entry, source="package")
     path = Path(cache_dir) / CACHE_FILE if cache_dir is not None else user_cache_path()
-    entry = _read(path).get(key)
+    entry = read_cache(path).get(key)
     return dict(entry, source=str(path)) if entry is not None else None
