@@ -11,7 +11,10 @@ and the reward and episode-end :class:`~hyperloop_env.envs.core.TaskConfig`
 
 The physical arguments (actuators, observe, scenario, the time steps, ...) are
 checked where they are used, when the env builds its core; the reward weights
-and limits here, in ``__post_init__``.
+and limits here, in ``__post_init__``. Every number is checked for its type (a
+bool is not a number), its range and, for sizes, a ceiling, before anything is
+allocated: the ceilings are in :mod:`hyperloop_env.envs.limits` and listed in
+the Arguments table of :class:`~hyperloop_env.envs.pod.PodEnv`.
 """
 
 from __future__ import annotations
@@ -75,15 +78,15 @@ class EnvConfig:
     scenario: Scenario = "roughness"
     """Track of each episode: roughness, bump_5mm, step_1mm, white_noise_1mm or combined_sines."""
     speed_m_s: float = 150.0
-    """Constant speed reference [m/s] (when speed_profile is None)."""
+    """Constant speed reference [m/s] (when speed_profile is None); > 0, the track within 2**24 samples."""
     speed_profile: SpeedProfile | None = None
-    """Speed reference over time: (times_s, speeds_m_s) piecewise linear, a callable t -> V [m/s], or None."""
+    """(times_s, speeds_m_s) piecewise linear (≤ 100,000 points, > 0 over the episode), a callable t -> V, or None."""
     control_dt_s: float = 0.005
-    """Control step [s]."""
+    """Control step [s]; > 0."""
     substeps: int = 4
-    """RK4 integration substeps per control step."""
+    """RK4 integration substeps per control step: 1 to 1000 (enough to resolve the damper mode)."""
     episode_s: float = 5.0
-    """Episode length [s]: the track is sized for it and the env truncates there."""
+    """Episode length [s]: the track is sized for it and the env truncates there; 1 to 10**7 control steps."""
     roughness_A_m: float = 1e-6
     """Roughness level A [m] of the track PSD (eq. 17: A/Ω²)."""
     roughness_form: Literal["eq17", "eq16"] = "eq17"
@@ -91,15 +94,15 @@ class EnvConfig:
     domain_randomization: float = 0.0
     """±fraction on m_p, m_s and Λ_L, drawn at each reset (the paper: 0.2)."""
     sensor_noise: SensorNoise | None = 1.0
-    """Scale on the default sensor-noise stds, or one std per observation; 0 or None: exact readings."""
+    """Scale on the default sensor-noise stds, or one std per observation (≤ 1e6); 0 or None: exact readings."""
     sensor_delay_steps: int = 0
-    """Sensor delay [control steps]."""
+    """Sensor delay [control steps]: 0 to 400 (2 s at the default 200 Hz)."""
     reward_weighting: Literal["none", "wk"] = "none"
     """Comfort term on the raw body acceleration (``"none"``) or its ISO 2631-1 Wk-weighted value (``"wk"``)."""
     acc_ref_m_s2: float = 1.0
-    """Reference body acceleration a_ref [m/s²] of the comfort term."""
+    """Reference body acceleration a_ref [m/s²] of the comfort term; at least 1e-6."""
     effort_weight: float = 0.01
-    """Weight w_u of the actuator-effort term."""
+    """Weight w_u of the actuator-effort term; 0 to 1e6 (as every reward weight)."""
     travel_weight: float = 0.1
     """Weight w_x of the suspension-travel term."""
     gap_weight: float = 0.1
@@ -107,23 +110,23 @@ class EnvConfig:
     damper_weight: float = 0.0
     """Weight w_d of the damper-command term (0: the damper is free, as in the paper)."""
     travel_limit_m: float = 0.04
-    """Suspension travel |z_s − z_p| [m] that ends the episode."""
+    """Suspension travel |z_s − z_p| [m] that ends the episode; at least 1e-6."""
     min_gap_m: float = 0.005
-    """Air gap [m] at or below which the episode ends (contact)."""
+    """Air gap [m] at or below which the episode ends (contact); > 0, below the equilibrium gap h0 (36 mm)."""
     max_gap_m: float | None = None
-    """Air gap [m] at or above which the episode ends (lift-off); None: h0 + 2 ln(10)/α (80 mm)."""
+    """Air gap [m] at or above which the episode ends (lift-off), above h0; None: h0 + 2 ln(10)/α (80 mm)."""
     max_pitch_rad: float = 0.03490658503988659
-    """|Pitch| [rad] at or above which the pod episode ends (2°)."""
+    """|Pitch| [rad] at or above which the pod episode ends (2°); at most π/2."""
     termination_penalty: float = 50.0
-    """Reward charged per control step left when an episode terminates early (c_T)."""
+    """Reward charged per control step left when an episode terminates early (c_T); 0 to 1e6."""
     cost_travel_m: float = 0.03
     """Soft limit on |suspension travel| [m]: each corner beyond it adds 1 to ``info["cost"]``."""
     cost_gap_deviation_m: float = 0.02
     """Soft limit on |h − h0| [m]: each corner beyond it adds 1 to ``info["cost"]``."""
     preview_s: float = 0.0
-    """Guideway preview [s]: per corner, the surveyed track heights ahead at the control-step spacing (0: none)."""
+    """Guideway preview [s]: per corner, the surveyed track heights ahead each control step (0: none; ≤ 400 steps)."""
     preview_noise_m: float = 0.0
-    """Survey error std [m] of the preview (a static error of the surveyed map, drawn per episode)."""
+    """Survey error std [m] of the preview (a static error of the surveyed map, drawn per episode); at most 1 m."""
     render_mode: Literal["rgb_array"] | None = None
     """None or ``"rgb_array"`` (single envs only)."""
 

@@ -24,17 +24,28 @@ from hyperloop_env.envs.limits import (
     ACCELERATION_RESERVE,
     GAP_RANGE_DECADES,
     MAX_EPISODE_STEPS,
+    MAX_NUM_ENVS,
     MAX_PITCH_RAD,
+    MAX_PREVIEW_NOISE_M,
     MAX_PREVIEW_STEPS,
+    MAX_SENSOR_DELAY_STEPS,
+    MAX_SENSOR_NOISE,
+    MAX_STATE_BYTES,
+    MAX_SUBSTEPS,
     MAX_TRACK_BYTES,
     MAX_TRACK_SAMPLES,
+    MIN_GAP_MARGIN_M,
     RK4_STIFFNESS_LIMIT,
     SCENARIOS,
     TERMINATION_PENALTY,
     TRACK_DX_M,
     TaskConfig,
+    check_actuators,
     check_rk4_step,
     check_scenario,
+    check_scenario_speed,
+    is_integer,
+    is_number,
     make_speed_profile,
     max_acceleration_m_s2,
     max_gap_m,
@@ -88,18 +99,23 @@ class SuspensionCore:
             unknown = sorted(set(actuators) - fields)
             if unknown:
                 raise ValueError(f"actuators: unknown ActuatorParams field(s) {unknown}; accepted: {sorted(fields)}")
-            actuators = ActuatorParams(**actuators)
+            try:
+                actuators = ActuatorParams(**actuators)
+            except (TypeError, ValueError) as e:  # a field's value: say which argument it came from
+                raise type(e)(f"actuators: {e}") from None
         if not isinstance(actuators, ActuatorParams):
             raise ValueError(f"actuators must be 'ideal', 'physical', ActuatorParams or a dict of its fields, "
                              f"got {actuators!r}")
         if observe not in ("sensors", "state"):
             raise ValueError(f"observe must be 'sensors' or 'state', got {observe!r}")
+        if not isinstance(linear, (bool, np.bool_)):
+            raise TypeError(f"linear must be True or False, got {linear!r}")
         if linear and n_corners == 2:
             raise ValueError("linear=True is only offered for QuarterSuspension (the LTI model of eq. 10)")
         check_scenario(scenario)
         for name, v in (("speed_m_s", speed_m_s), ("control_dt_s", control_dt_s), ("episode_s", episode_s),
                         ("roughness_A_m", roughness_A_m), ("domain_randomization", domain_randomization)):
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            if not is_number(v):
                 raise ValueError(f"{name} must be a number, got {v!r}")
         if not (math.isfinite(roughness_A_m) and 0 <= roughness_A_m <= MAX_ROUGHNESS_A_M):
             raise ValueError(f"roughness_A_m must be a finite number in [0, {MAX_ROUGHNESS_A_M:g}] m (0: a smooth track; "
@@ -109,17 +125,32 @@ class SuspensionCore:
             raise ValueError(f"speed_m_s must be a positive finite speed [m/s], got {speed_m_s!r}")
         if not (control_dt_s > 0 and math.isfinite(control_dt_s)):
             raise ValueError(f"control_dt_s must be > 0, got {control_dt_s!r}")
-        if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        if not (is_integer(substeps) and substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        if substeps > MAX_SUBSTEPS:
+            raise ValueError(f"substeps = {substeps} is above the limit of {MAX_SUBSTEPS:,} RK4 substeps per control "
+                             "step (each control step would take seconds); a longer control_dt_s needs more only "
+                             "where the damper mode is stiff")
         if not (episode_s > 0 and math.isfinite(episode_s)):
             raise ValueError(f"episode_s must be > 0, got {episode_s!r}")
-        if not (episode_s / control_dt_s <= MAX_EPISODE_STEPS):
-            raise ValueError(f"episode_s / control_dt_s = {episode_s / control_dt_s:.3g} control steps per episode, "
+        with np.errstate(over="ignore"):
+            n_steps = episode_s / control_dt_s
+        if not (n_steps <= MAX_EPISODE_STEPS):
+            raise ValueError(f"episode_s / control_dt_s = {n_steps:.3g} control steps per episode, "
                              f"above the limit of {MAX_EPISODE_STEPS:,} (an evaluation keeps every step's signals)")
+        if not round(n_steps) >= 1:
+            raise ValueError(f"episode_s = {episode_s!r} s is shorter than one control step (control_dt_s = "
+                             f"{control_dt_s!r} s): an episode has at least one step")
         if not (0.0 <= domain_randomization < 1.0):
             raise ValueError(f"domain_randomization must be in [0, 1), got {domain_randomization!r}")
-        if not (isinstance(sensor_delay_steps, (int, np.integer)) and sensor_delay_steps >= 0):
+        if not (is_integer(sensor_delay_steps) and sensor_delay_steps >= 0):
             raise ValueError(f"sensor_delay_steps must be an integer >= 0, got {sensor_delay_steps!r}")
+        if sensor_delay_steps > MAX_SENSOR_DELAY_STEPS:
+            raise ValueError(f"sensor_delay_steps = {sensor_delay_steps} is above the limit of "
+                             f"{MAX_SENSOR_DELAY_STEPS} control steps (the delay line holds that many readings per "
+                             "pod; refused before allocating)")
+        if not (is_integer(batch) and batch >= 1):
+            raise ValueError(f"num_envs must be an integer >= 1, got {batch!r}")
         if roughness_form not in ("eq17", "eq16"):
             raise ValueError(f"roughness_form must be 'eq17' or 'eq16', got {roughness_form!r}")
         self.n_corners = n_corners
@@ -130,6 +161,7 @@ class SuspensionCore:
             raise ValueError(f"vehicle must be VehicleParams, got {vehicle!r}")
         if not isinstance(self.quarter, QuarterParams):
             raise ValueError(f"quarter must be QuarterParams, got {quarter!r}")
+        check_actuators(actuators)
         check_rk4_step(control_dt_s, substeps, n_corners, self.vehicle, self.quarter, actuators, domain_randomization)
         self.actuators = actuators
         self.observe = observe
@@ -144,7 +176,20 @@ class SuspensionCore:
         self.domain_randomization = float(domain_randomization)
         self.task = task or TaskConfig()
         self.parallel = parallel
+        # the gap limits against the corner's equilibrium gap, before the speed profile's acceleration limit
+        # (which depends on max_gap_m and would otherwise blame the profile for an impossible max_gap_m)
+        corner = self.vehicle.corner_params if n_corners == 2 else self.quarter
+        h0 = corner.equilibrium_gap_m
+        self.max_gap_m = self.task.max_gap_m if self.task.max_gap_m is not None else max_gap_m(corner)
+        if not self.max_gap_m > h0:
+            raise ValueError(f"max_gap_m = {self.max_gap_m} must exceed the equilibrium gap h0 = "
+                             f"{h0:.4g} m")
+        if not self.task.min_gap_m <= h0 - MIN_GAP_MARGIN_M:
+            raise ValueError(f"min_gap_m = {self.task.min_gap_m} m is at or above the equilibrium air gap h0 = "
+                             f"{h0:.4g} m (less {MIN_GAP_MARGIN_M:g} m, as h0 − min_gap_m divides the gap term): every "
+                             "episode would end in contact at its first step; choose a minimum gap below h0")
         self._profile, self.speed0 = make_speed_profile(speed_m_s, speed_profile)
+        check_scenario_speed(scenario, self.speed0)
         if speed_profile is None:
             vmax, amax = self.speed0, 0.0
         else:
@@ -155,11 +200,13 @@ class SuspensionCore:
                 times, speeds = (np.asarray(a, dtype=float) for a in speed_profile)
                 vmax = float(np.max(speeds))
                 inside = times[:-1] < self.episode_s
+                # before its first point the profile follows its first segment back to t = 0 (make_speed_profile):
+                # that segment drives the episode's start, however late the profile begins
+                inside[0] = True
                 amax = float(np.max(np.abs(np.diff(speeds) / np.diff(times))[inside], initial=0.0))
         if n_corners == 2:
-            corner = self.vehicle.corner_params
-            gmax = self.task.max_gap_m if self.task.max_gap_m is not None else max_gap_m(corner)
-            self.max_acceleration_m_s2 = max_acceleration_m_s2(self.vehicle, corner, gmax, self.task.max_pitch_rad)
+            self.max_acceleration_m_s2 = max_acceleration_m_s2(self.vehicle, corner, self.max_gap_m,
+                                                               self.task.max_pitch_rad)
             if amax > self.max_acceleration_m_s2 * (1.0 + 1e-9):
                 raise ValueError(
                     f"speed_profile accelerates or brakes at up to {amax:.3g} m/s², beyond the pod's limit of "
@@ -168,24 +215,35 @@ class SuspensionCore:
         else:
             self.max_acceleration_m_s2 = math.inf
         self.track_length_m = vmax * self.episode_s * 1.1 + 30.0
-        n_grid = int(math.ceil(self.track_length_m / TRACK_DX_M)) + 4
+        # (an infinite length, from a speed near the float range, is refused below without rounding it)
+        n_grid = int(math.ceil(self.track_length_m / TRACK_DX_M)) + 4 if math.isfinite(self.track_length_m) \
+            else math.inf
         if n_grid > MAX_TRACK_SAMPLES or batch * n_grid * 4 > MAX_TRACK_BYTES:
             raise ValueError(
-                f"the track for {vmax:.4g} m/s over episode_s = {self.episode_s:.4g} s is {self.track_length_m:.4g} m: "
-                f"{batch} x {n_grid:.4g} samples at {TRACK_DX_M} m, above the limit of {MAX_TRACK_SAMPLES:,} samples "
-                f"per pod and {MAX_TRACK_BYTES / 2**30:.0f} GiB in all; shorten episode_s, lower the speed or use "
-                f"fewer envs (refused before allocating)")
+                f"the track for {vmax:.4g} m/s ({'speed_profile' if speed_profile is not None else 'speed_m_s'}) "
+                f"over episode_s = {self.episode_s:.4g} s is {self.track_length_m:.4g} m: "
+                f"num_envs = {batch} x {n_grid:.4g} samples at {TRACK_DX_M} m, above the limit of "
+                f"{MAX_TRACK_SAMPLES:,} samples per pod and {MAX_TRACK_BYTES / 2**30:.0f} GiB in all; shorten "
+                "episode_s, lower the speed or use fewer envs (refused before allocating)")
+        if batch > MAX_NUM_ENVS:
+            raise ValueError(f"num_envs = {batch:,} is above the limit of {MAX_NUM_ENVS:,} pods in one vector env "
+                             "(refused before allocating)")
 
         state_obs = observe == "state"
         self.n_obs = tasks.n_obs(n_corners, state_obs)  # what the kernel observes (sensors or state)
         for name, v in (("preview_s", preview_s), ("preview_noise_m", preview_noise_m)):
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
-                    math.isfinite(v) and v >= 0):
+            if not is_number(v) or not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
-        self.preview_steps = int(round(preview_s / control_dt_s))
-        if self.preview_steps > MAX_PREVIEW_STEPS:
-            raise ValueError(f"preview_s = {preview_s} s is {self.preview_steps} control steps ahead, above the limit "
+        if preview_noise_m > MAX_PREVIEW_NOISE_M:
+            raise ValueError(f"preview_noise_m = {preview_noise_m!r} is above the limit of {MAX_PREVIEW_NOISE_M:g} m "
+                             "(a survey error larger than the air gap; the survey map is float32)")
+        with np.errstate(over="ignore"):
+            ahead = preview_s / control_dt_s
+        preview_steps = int(round(ahead)) if math.isfinite(ahead) else math.inf
+        if preview_steps > MAX_PREVIEW_STEPS:
+            raise ValueError(f"preview_s = {preview_s} s is {preview_steps} control steps ahead, above the limit "
                              f"of {MAX_PREVIEW_STEPS}")
+        self.preview_steps = int(preview_steps)
         if preview_s > 0 and self.preview_steps == 0:
             raise ValueError(f"preview_s = {preview_s} s is shorter than one control step ({control_dt_s} s)")
         self.preview_noise_m = float(preview_noise_m)
@@ -193,20 +251,49 @@ class SuspensionCore:
         self.n_obs_env = self.n_obs + self.preview_steps * n_corners
         self.n_act = 2 * n_corners
         self.n_state = 12 if n_corners == 2 else 5
-        self.nominal_params = self._param_row(1.0, 1.0, 1.0)
+        try:
+            self.nominal_params = self._param_row(1.0, 1.0, 1.0)
+        except ValueError as e:  # ActuatorParams.check_passive_inside: say which argument it came from
+            if not str(e).startswith("ActuatorParams"):
+                raise
+            raise ValueError(f"actuators: {e}") from None
 
         # sensor noise std per observation channel (state observations are exact)
         if sensor_noise is None:
             sensor_noise = 0.0
+        # a number or an array of numbers (no bools or strings), at most MAX_SENSOR_NOISE, whatever ``observe``
+        try:
+            noise_ndim = np.ndim(sensor_noise)
+        except ValueError:  # a ragged nest of sequences
+            noise_ndim = -1
+        if noise_ndim == 0:
+            numeric_0d = isinstance(sensor_noise, np.ndarray) and sensor_noise.dtype.kind in "iuf"
+            if not (is_number(sensor_noise) or numeric_0d):
+                raise TypeError(f"sensor_noise must be a number (a scale) or a sequence of standard deviations, got "
+                                f"{sensor_noise!r}")
+            noise_max = float(sensor_noise)
+            if not (math.isfinite(noise_max) and noise_max >= 0):  # refused whatever ``observe`` says
+                raise ValueError(f"sensor_noise must be >= 0, got {sensor_noise!r}")
+        else:
+            std = np.asarray(sensor_noise if noise_ndim > 0 else None)
+            if std.dtype.kind not in "iuf":
+                raise TypeError(f"sensor_noise must be a number (a scale) or a sequence of standard deviations, got "
+                                f"{sensor_noise!r}")
+            std = std.astype(float)
+            if np.any(std < 0) or not np.all(np.isfinite(std)):
+                raise ValueError(f"sensor_noise must be a scale >= 0 or {self.n_obs} standard deviations >= 0")
+            noise_max = float(np.max(std, initial=0.0))
+        if noise_max > MAX_SENSOR_NOISE:
+            raise ValueError(f"sensor_noise = {noise_max:g} is above the limit of {MAX_SENSOR_NOISE:g} (as a scale on "
+                             "the default stds or as a std in SI units): the float32 observations would overflow")
         base = np.array(tasks.sensor_noise_defaults(n_corners))
         if state_obs:
             self.noise_std = np.zeros(self.n_obs)
-        elif np.ndim(sensor_noise) == 0:
+        elif noise_ndim == 0:
             if not (math.isfinite(float(sensor_noise)) and float(sensor_noise) >= 0):
                 raise ValueError(f"sensor_noise must be >= 0, got {sensor_noise!r}")
             self.noise_std = base * float(sensor_noise)
         else:
-            std = np.asarray(sensor_noise, dtype=float)
             if std.shape != (self.n_obs,) or np.any(std < 0) or not np.all(np.isfinite(std)):
                 raise ValueError(f"sensor_noise must be a scale >= 0 or {self.n_obs} standard deviations >= 0")
             self.noise_std = std
@@ -221,11 +308,6 @@ class SuspensionCore:
         t[tasks.T_W_DAMPER] = self.task.damper_weight
         t[tasks.T_TRAVEL_LIMIT] = self.task.travel_limit_m
         t[tasks.T_MIN_GAP] = self.task.min_gap_m
-        corner = self.vehicle.corner_params if n_corners == 2 else self.quarter
-        self.max_gap_m = self.task.max_gap_m if self.task.max_gap_m is not None else max_gap_m(corner)
-        if not self.max_gap_m > corner.equilibrium_gap_m:
-            raise ValueError(f"max_gap_m = {self.max_gap_m} must exceed the equilibrium gap h0 = "
-                             f"{corner.equilibrium_gap_m:.4g} m")
         t[tasks.T_MAX_GAP] = self.max_gap_m
         t[tasks.T_MAX_PITCH] = self.task.max_pitch_rad
         t[tasks.T_TERM_PENALTY] = self.task.termination_penalty
@@ -245,7 +327,13 @@ class SuspensionCore:
         B = batch
         self.layout = lay = tasks.make_layout(n_corners, self.n_state, ph.n_signals(n_corners), self.n_obs,
                                               self.sos.shape[0], sensor_delay_steps, trk.MAX_FEATURES, state_obs)
-        self.fb = np.zeros((B, int(lay[tasks.L_WIDTH])))  # packed per-pod floats, see tasks.make_layout
+        width = int(lay[tasks.L_WIDTH])
+        if B * width * 8 > MAX_STATE_BYTES:
+            raise ValueError(f"num_envs = {B:,} pods x {width:,} floats of state each (sensor_delay_steps = "
+                             f"{sensor_delay_steps}: a delay line of {sensor_delay_steps + 1} readings) is "
+                             f"{B * width * 8 / 2**30:.3g} GiB, above the limit of {MAX_STATE_BYTES / 2**30:.0f} GiB; "
+                             "use fewer envs or a shorter delay (refused before allocating)")
+        self.fb = np.zeros((B, width))  # packed per-pod floats, see tasks.make_layout
         self._bind_views()
         self.params[:] = self.nominal_params
         self.task_rows[:] = t
@@ -404,6 +492,7 @@ class SuspensionCore:
         scenario = options.get("scenario")
         if scenario is not None:
             check_scenario(scenario)
+            check_scenario_speed(scenario, self.speed0)
         track = options.get("track")
         if track is not None and not isinstance(track, trk.TrackProfile):
             raise TypeError(f"reset(options={{'track': ...}}) must be a hyperloop_env.model.track.TrackProfile, "

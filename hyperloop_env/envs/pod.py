@@ -266,26 +266,31 @@ class PodEnv(_SuspensionEnv):
     | actuators | "physical" | "physical", "ideal", an ActuatorParams, or a dict of its fields (e.g. from YAML) |
     | observe | "sensors" | "sensors" or "state" |
     | scenario | "roughness" | one of roughness, bump_5mm, step_1mm, white_noise_1mm, combined_sines |
-    | speed_m_s | 150.0 | constant speed reference |
-    | speed_profile | None | (times_s, speeds_m_s) piecewise linear, or a callable t -> V |
-    | control_dt_s / substeps | 0.005 / 4 | control step; RK4 substeps per control step |
-    | episode_s | 5.0 | episode length [s]: the track is sized for it and the env truncates there (a shorter max_episode_steps truncates earlier) |
+    | speed_m_s | 150.0 | constant speed reference [m/s], > 0 (its track within the limit below) |
+    | speed_profile | None | (times_s, speeds_m_s) piecewise linear (≤ 100,000 points; held after the last, extended back to t = 0 along the first segment; positive and finite over the whole episode), or a callable t -> V (checked at each call) |
+    | control_dt_s / substeps | 0.005 / 4 | control step [s]; RK4 substeps per control step, 1 to 1,000 (and enough to resolve the damper mode) |
+    | episode_s | 5.0 | episode length [s]: the track is sized for it and the env truncates there (a shorter max_episode_steps truncates earlier); 1 to 10,000,000 control steps, its track ≤ 16,777,216 samples (0.25 m) per pod and ≤ 2 GiB over all pods |
     | roughness_A_m / roughness_form | 1e-6 / "eq17" | roughness level; "eq17" (A/Ω²) or "eq16" (literal) |
     | domain_randomization | 0.0 | ±fraction on m_p, m_s, Λ_L drawn per reset (paper: 0.2) |
-    | sensor_noise | 1.0 | scale on the noise stds above, or an array of stds; 0 = exact |
-    | sensor_delay_steps | 0 | sensor delay in control steps |
+    | sensor_noise | 1.0 | scale on the noise stds above, or an array of stds; 0 = exact; ≤ 1e6 |
+    | sensor_delay_steps | 0 | sensor delay in control steps, 0 to 400 (and the pods' state rows ≤ 2 GiB in all) |
     | reward_weighting | "none" | "none" or "wk" (ISO 2631-1) |
-    | acc_ref_m_s2, effort_weight, travel_weight, gap_weight, damper_weight | 1, 0.01, 0.1, 0.1, 0 | reward |
-    | travel_limit_m, min_gap_m | 0.04, 0.005 | episode-end limits |
-    | max_gap_m, max_pitch_rad | None (80 mm), 2° | model-validity episode-end limits |
-    | termination_penalty | 50.0 | c_T: reward per control step left, charged on termination |
+    | acc_ref_m_s2, effort_weight, travel_weight, gap_weight, damper_weight | 1, 0.01, 0.1, 0.1, 0 | reward: a_ref ≥ 1e-6 m/s²; weights 0 to 1e6 |
+    | travel_limit_m, min_gap_m | 0.04, 0.005 | episode-end limits [m]: travel ≥ 1e-6; 0 < min gap < h0 (36 mm) |
+    | max_gap_m, max_pitch_rad | None (80 mm), 2° | model-validity episode-end limits: max gap > h0; 0 < pitch ≤ π/2 |
+    | termination_penalty | 50.0 | c_T: reward per control step left, charged on termination; 0 to 1e6 (so no reward overflows) |
     | cost_travel_m, cost_gap_deviation_m | 0.03, 0.02 | soft limits of ``info["cost"]`` |
-    | preview_s, preview_noise_m | 0.0, 0.0 | guideway preview [s] appended to the observation; its survey error std [m] |
+    | preview_s, preview_noise_m | 0.0, 0.0 | guideway preview [s] appended to the observation, ≤ 400 control steps; its survey error std [m], ≤ 1 |
     | vehicle | VehicleParams() | physical parameters |
     | render_mode | None | "rgb_array" |
 
     They are keyword-only, the fields of :class:`~hyperloop_env.envs.config.PodConfig`
     (``env.unwrapped.config`` holds them); an unknown name raises a TypeError that lists these.
+    A value of the wrong type (a bool is not a number), out of its range or above its ceiling
+    (the limits above, from :mod:`hyperloop_env.envs.limits`) raises a ValueError or TypeError
+    naming the argument, the value and the limit, before anything is allocated. The native
+    vector env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``) takes at most
+    65,536 pods (``num_envs``).
 
     ``reset(options={"scenario": name})`` switches scenario; ``options={"track": TrackProfile}``
     runs a given track.

@@ -38,6 +38,7 @@ from hyperloop_env.envs.config import (
     SpeedProfile,
 )
 from hyperloop_env.envs.core import SuspensionCore
+from hyperloop_env.envs.limits import is_integer
 from hyperloop_env.envs.pod import INFO_GATHER, INFO_NAMES, OBS_BOUND, PodEnv, QuarterSuspensionEnv
 from hyperloop_env.model.params import QuarterParams, VehicleParams
 
@@ -116,13 +117,19 @@ class _SuspensionVectorEnv(VectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, parallel: bool = True):
         if not isinstance(config, self.single_env_cls.config_cls):
             raise TypeError(f"{type(self).__name__} takes a {self.single_env_cls.config_cls.__name__}, got {config!r}")
-        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+        if not (is_integer(num_envs) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        mode = AutoresetMode(autoreset_mode) if not isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
+        if not (max_episode_steps is None or (is_integer(max_episode_steps) and max_episode_steps >= 1)):
+            raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode) if not isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
+        except ValueError:
+            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}") from None
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}")
         if config.render_mode is not None:
-            raise ValueError("the native vector env does not render; use gym.make for a single env")
+            raise ValueError(f"render_mode must be None (got {config.render_mode!r}): the native vector env does not "
+                             "render; use gym.make for a single env")
         self.config = config
         self.core = SuspensionCore(self.single_env_cls.n_corners, int(num_envs), parallel=parallel,
                                    **config.core_kwargs())
@@ -217,7 +224,8 @@ class PodVectorEnv(_SuspensionVectorEnv):
     Parameters
     ----------
     num_envs : int
-        Number of pods N.
+        Number of pods N, at most 65,536 (``limits.MAX_NUM_ENVS``; with the state rows within 2 GiB and the
+        tracks within 2 GiB in all).
     max_episode_steps : int or None
         Time limit (``gym.make_vec`` passes the registered 1000); ``episode_s`` caps it.
     autoreset_mode : AutoresetMode
@@ -281,7 +289,8 @@ class QuarterSuspensionVectorEnv(_SuspensionVectorEnv):
     Parameters
     ----------
     num_envs : int
-        Number of pods N.
+        Number of pods N, at most 65,536 (``limits.MAX_NUM_ENVS``; with the state rows within 2 GiB and the
+        tracks within 2 GiB in all).
     max_episode_steps : int or None
         Time limit (``gym.make_vec`` passes the registered 1000); ``episode_s`` caps it.
     autoreset_mode : AutoresetMode
