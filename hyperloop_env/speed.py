@@ -31,6 +31,9 @@ import time
 
 import numpy as np
 
+from hyperloop_env.utils.cli import bounded_int
+from hyperloop_env.utils.outdir import OutputDirError, check_output_file, write_output_file
+
 
 def _window(fn, seconds, chunk=20):
     """Calls per second of ``fn`` over one window of at least ``seconds`` (in chunks of ``chunk`` calls)."""
@@ -275,27 +278,42 @@ def print_loaded(res: dict) -> None:
                   f"steps, {k['switches']} switches, now {k['current']}")
 
 
+#: ceilings of the command line (documented in --help)
+MAX_N_ENVS = 16384
+MAX_ROUNDS = 1000
+MAX_LOAD_PROCS = 64
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m hyperloop_env.speed", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", help="write the figures as JSON here")
-    ap.add_argument("--n-envs", type=int, default=1024)
+    ap.add_argument("--out", help="write the figures as JSON to this file (checked before any work: an existing "
+                                  "file is not replaced without --overwrite; a directory is refused)")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    ap.add_argument("--n-envs", type=bounded_int("--n-envs", MAX_N_ENVS), default=1024,
+                    help=f"envs of the batched measurements (default 1024, at most {MAX_N_ENVS})")
     ap.add_argument("--loaded", action="store_true",
                     help="only the env ratios, quiet and then with --load-procs CPU-bound processes, side by side")
-    ap.add_argument("--load-procs", type=int, default=2, help="CPU-bound processes for --loaded (default 2)")
-    ap.add_argument("--rounds", type=int, default=7, help="interleaved rounds per ratio (default 7)")
+    ap.add_argument("--load-procs", type=bounded_int("--load-procs", MAX_LOAD_PROCS), default=2,
+                    help=f"CPU-bound processes for --loaded (default 2, at most {MAX_LOAD_PROCS})")
+    ap.add_argument("--rounds", type=bounded_int("--rounds", MAX_ROUNDS), default=7,
+                    help=f"interleaved rounds per ratio (default 7, at most {MAX_ROUNDS})")
     args = ap.parse_args(argv)
-    if args.n_envs < 1:
-        ap.error(f"--n-envs must be >= 1, got {args.n_envs}")
-    if args.load_procs < 1:
-        ap.error(f"--load-procs must be >= 1, got {args.load_procs}")
-    if args.rounds < 1:
-        ap.error(f"--rounds must be >= 1, got {args.rounds}")
+    if args.out is not None:
+        try:
+            check_output_file(args.out, args.overwrite)
+        except OutputDirError as e:
+            ap.error(str(e))
+    elif args.overwrite:
+        ap.error("--overwrite applies to --out FILE, and no --out was given")
+
+    def write(obj) -> None:
+        if args.out is not None:
+            write_output_file(args.out, json.dumps(obj, indent=2))
+
     if args.loaded:
         res = run_loaded(args.n_envs, args.load_procs, args.rounds)
         print_loaded(res)
-        if args.out:
-            with open(args.out, "w") as f:
-                json.dump(res, f, indent=2)
+        write(res)
         return 0
     res = {}
     res.update(bench_physics(args.n_envs))
@@ -336,9 +354,7 @@ def main(argv=None):
     print("|---|---|")
     for k, v in ratios.items():
         print(f"| {k} | {v:.2f} |" if isinstance(v, float) else f"| {k} | {v[0]:.2f}–{v[1]:.2f} |")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"rates": res, "ratios": ratios}, f, indent=2)
+    write({"rates": res, "ratios": ratios})
     return 0
 
 

@@ -88,6 +88,8 @@ from .cache import (  # noqa: F401 - the configuration key and the cache, re-exp
     EPISODE_S,
     SET_BY_TUNING,
     TUNING_VERSION,
+    CacheFileError,
+    check_cache_file,
     config_identity,
     config_key,
     env_arguments,
@@ -306,7 +308,8 @@ def _short(opts: dict) -> str:
 
 def tune_lqr(env_id: str | None = None, env_kwargs: dict | None = None, seeds=DEFAULT_SEEDS,
              budget: int = DEFAULT_BUDGET, *, cache: bool = True, refresh: bool = False,
-             cache_dir: str | os.PathLike | None = None, verbose: bool = False) -> TuningResult:
+             cache_dir: str | os.PathLike | None = None, verbose: bool = False,
+             overwrite: bool = False) -> TuningResult:
     """Tune the ``lqr``'s options for one env configuration (the procedure of the module docstring).
 
     Parameters
@@ -322,6 +325,10 @@ def tune_lqr(env_id: str | None = None, env_kwargs: dict | None = None, seeds=DE
         With ``cache`` (default), an entry for the configuration tuned on the same seeds
         with at least this budget is returned as it is (``cached=True``), and a new result
         is stored in the user cache (or ``cache_dir``); ``refresh`` tunes again anyway.
+    overwrite
+        A file in the cache's place that this module did not write is moved aside and a new
+        cache started there (without it, such a file is left alone and the result not cached,
+        with a warning; see :func:`~baselines.tuning.cache.write_entry`).
     verbose
         Print each evaluation (to stderr).
     """
@@ -378,8 +385,10 @@ def tune_lqr(env_id: str | None = None, env_kwargs: dict | None = None, seeds=DE
     if cache:
         path = Path(cache_dir) / CACHE_FILE if cache_dir is not None else user_cache_path()
         try:
-            write_entry(path, key, result.entry())
+            write_entry(path, key, result.entry(), overwrite=overwrite)
             result = dataclasses.replace(result, source=str(path))
+        except CacheFileError as e:
+            warnings.warn(f"tune_lqr: {e}; the result is not cached", stacklevel=2)
         except OSError as e:
             warnings.warn(f"tune_lqr: could not write the cache {path} ({e}); the result is not cached", stacklevel=2)
     return result
@@ -448,15 +457,64 @@ register_tuned("lqg", functools.partial(make_tuned_controller, "lqg"))
 # CLI
 
 
+#: ceilings of the CLI's counts (documented in its --help)
+MAX_TUNING_SEEDS = 1000
+MAX_BUDGET = 100_000
+
+
+def _bounded_int(flag: str, limit: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer in [1, {limit:,}], got {text!r}") from None
+        if not 1 <= v <= limit:
+            raise argparse.ArgumentTypeError(f"{flag} {text} is outside [1, {limit:,}]")
+        return v
+    return parse
+
+
+def parse_tuning_seeds(text: str) -> list[int]:
+    """``--seeds``: A-B, A,B,C or N (the training seeds 0..N-1); training seeds only, at most MAX_TUNING_SEEDS."""
+    text = text.strip()
+    try:
+        spec = parse_seed_spec(text, max_seeds=MAX_TUNING_SEEDS)
+    except ValueError as e:
+        why = str(e)
+        if "more than" in why:
+            raise argparse.ArgumentTypeError(why) from None
+        raise argparse.ArgumentTypeError(f"must be N (the training seeds 0..N-1, N >= 1), A-B or A,B,C, got "
+                                         f"{text!r}") from None
+    if isinstance(spec, int):
+        if spec >= EVAL_SEED_BASE:
+            raise argparse.ArgumentTypeError(
+                f"--seeds {text} is read as a count of seeds (the training seeds 0-{spec - 1}); seed {spec} "
+                f"itself is an evaluation seed (>= {EVAL_SEED_BASE:,}), which the tuning never uses")
+        if spec > MAX_TUNING_SEEDS:
+            raise argparse.ArgumentTypeError(f"--seeds {text}: {spec:,} seeds is more than the limit of "
+                                             f"{MAX_TUNING_SEEDS:,}")
+        return list(range(spec))
+    bad = [x for x in spec if x < 0 or x >= EVAL_SEED_BASE]
+    if bad:
+        raise argparse.ArgumentTypeError(f"--seeds {text}: the tuning seeds must be training seeds, in "
+                                         f"[0, {EVAL_SEED_BASE:,}); got {bad[:5]}")
+    return spec
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="python -m baselines.tuning", description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default=None, help="env id (default: hyperloop_env.POD_ID)")
     p.add_argument("--env-kwargs", default="{}", help="JSON dict of env arguments, e.g. '{\"actuators\": \"ideal\"}'")
-    p.add_argument("--seeds", default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}",
-                   help="training seeds: A-B or A,B,C (below 1,000,000)")
-    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET, help="evaluations (rollouts over all the seeds)")
+    p.add_argument("--seeds", type=parse_tuning_seeds, default=f"{DEFAULT_SEEDS[0]}-{DEFAULT_SEEDS[-1]}",
+                   help=f"training seeds: A-B or A,B,C (below {EVAL_SEED_BASE:,}), or N for 0..N-1; at most "
+                        f"{MAX_TUNING_SEEDS:,} seeds")
+    p.add_argument("--budget", type=_bounded_int("--budget", MAX_BUDGET), default=DEFAULT_BUDGET,
+                   help=f"evaluations (rollouts over all the seeds), 1 to {MAX_BUDGET:,}")
     p.add_argument("--refresh", action="store_true", help="tune again even if the cache has an entry")
     p.add_argument("--cache-dir", default=None, help="cache directory (default: the user cache)")
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"a {CACHE_FILE} there that this tool did not write is moved aside (renamed, never deleted) "
+                        "and a new cache started; without it such a file is refused before any work")
     p.add_argument("--package-data", action="store_true",
                    help="store the entry in the package's baselines/data/lqr_tuned.json (for the maintainers)")
     p.add_argument("--quiet", action="store_true", help="do not print each evaluation")
@@ -464,24 +522,34 @@ def build_parser():
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     try:
         env_kwargs = json.loads(args.env_kwargs)
         if not isinstance(env_kwargs, dict):
             raise ValueError
     except ValueError:
-        print(f"baselines.tuning: error: --env-kwargs must be a JSON object, got {args.env_kwargs!r}", file=sys.stderr)
+        parser.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+    seeds = args.seeds
+    if args.env is not None and args.env not in gym.registry:
+        ids = sorted(k for k in gym.registry if k.startswith("hyperloop_env/"))
+        parser.error(f"unknown env id {args.env!r}; registered: {', '.join(ids)}")
+    target = (package_cache_path() if args.package_data else
+              Path(args.cache_dir) / CACHE_FILE if args.cache_dir is not None else user_cache_path())
+    try:
+        check_cache_file(target, args.overwrite)  # before the work
+    except CacheFileError as e:
+        print(f"baselines.tuning: error: {e} (nothing was tuned or written)", file=sys.stderr)
         return 2
-    seeds = parse_seed_spec(args.seeds)
-    seeds = list(range(seeds)) if isinstance(seeds, int) else seeds
     try:
         res = tune_lqr(args.env, env_kwargs, seeds, args.budget, refresh=args.refresh or args.package_data,
-                       cache_dir=args.cache_dir, verbose=not args.quiet, cache=not args.package_data)
+                       cache_dir=args.cache_dir, verbose=not args.quiet, cache=not args.package_data,
+                       overwrite=args.overwrite)
     except (TypeError, ValueError) as e:
         print(f"baselines.tuning: error: {e}", file=sys.stderr)
         return 2
     if args.package_data:
-        write_entry(package_cache_path(), res.key, res.entry())
+        write_entry(package_cache_path(), res.key, res.entry(), overwrite=args.overwrite)
         where = str(package_cache_path())
     else:
         where = res.source

@@ -4,11 +4,18 @@
 hashes it with :data:`TUNING_VERSION`, and :func:`lookup` finds an entry in the shipped or the user cache
 (:func:`read_cache`, :func:`write_entry`: one cache file). :mod:`baselines.tuning` uses them and
 re-exports the names of its own ``__all__``.
+
+The cache file is ``{"format": 1, "entries": {...}}``. :func:`write_entry` never replaces a file it
+did not write: a readable file of another format (a user's file that happens to carry the name) is
+refused (:class:`CacheFileError`, naming it) unless ``overwrite``, which moves it aside first; an
+unreadable file (truncated, not JSON) is moved aside under a new name, with a warning, and a new
+cache started. Writes are atomic (a temporary file renamed into place).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import hashlib
 import json
 import os
@@ -39,6 +46,9 @@ __all__ = [
     "plain",
     "read_cache",
     "write_entry",
+    "check_cache_file",
+    "CacheFileError",
+    "CACHE_FORMAT",
 ]
 
 #: version of the procedure: part of the cache key (bump it when the procedure changes)
@@ -48,6 +58,8 @@ EPISODE_S = 5.0
 #: environment variable naming the user cache directory
 CACHE_DIR_ENV = "HYPERLOOP_ENV_CACHE_DIR"
 CACHE_FILE = "lqr_tuned.json"
+#: the ``"format"`` of the cache files this module writes
+CACHE_FORMAT = 1
 #: env arguments the tuning's rollouts set themselves
 SET_BY_TUNING = ("observe", "scenario", "episode_s", "render_mode")
 
@@ -183,27 +195,100 @@ def package_cache_path() -> Path:
     return Path(__file__).resolve().parents[1] / "data" / CACHE_FILE
 
 
-def read_cache(path: Path) -> dict:
-    """The entries of the cache file ``path`` ({} if it is missing; unreadable: {} with a warning)."""
+class CacheFileError(ValueError):
+    """A cache file this module did not write is in the way (never replaced without ``overwrite``)."""
+
+
+def _load(path: Path):
+    """``("missing", None)``, ``("ours", entries)``, ``("foreign", None)`` or ``("unreadable", reason)``."""
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        return "missing", None
+    if path.is_dir():
+        return "foreign", None
     try:
         data = json.loads(path.read_text())
-    except FileNotFoundError:
-        return {}
     except (OSError, ValueError) as e:
-        warnings.warn(f"baselines.tuning: ignoring the unreadable cache {path} ({e})", stacklevel=3)
-        return {}
-    entries = data.get("entries") if isinstance(data, dict) else None
-    return entries if isinstance(entries, dict) else {}
+        return "unreadable", str(e)
+    if isinstance(data, dict) and data.get("format") == CACHE_FORMAT and isinstance(data.get("entries"), dict):
+        return "ours", data["entries"]
+    return "foreign", None
 
 
-def write_entry(path: Path, key: str, entry: dict) -> None:
-    """Add ``entry`` under ``key`` (read, update, write a temporary file, rename: never a half-written file)."""
+def read_cache(path: Path) -> dict:
+    """The entries of the cache file ``path`` ({} if it is missing, not a cache, or unreadable: with a warning)."""
+    state, value = _load(path)
+    if state == "ours":
+        return value
+    if state == "unreadable":
+        warnings.warn(f"baselines.tuning: cannot read the cache {path} ({value}); not using it", stacklevel=3)
+    elif state == "foreign":
+        warnings.warn(f"baselines.tuning: {path} is not a tuning cache (no \"format\": {CACHE_FORMAT} header); "
+                      "not using it", stacklevel=3)
+    return {}
+
+
+def _foreign_message(path: Path) -> str:
+    return (f"{path} is not a cache file baselines.tuning wrote (no \"format\": {CACHE_FORMAT} header with "
+            "\"entries\"): it is never replaced; move it away, choose another --cache-dir, or pass --overwrite "
+            "to move it aside and start a new cache there")
+
+
+def check_cache_file(path: Path, overwrite: bool = False) -> None:
+    """Raise :class:`CacheFileError` if :func:`write_entry` would refuse ``path``; changes nothing.
+
+    Also refuses a location that cannot be written (a parent that is a file, no permission).
+    """
+    path = Path(path)
+    state, _ = _load(path)
+    if state == "foreign" and (path.is_dir() or not overwrite):
+        raise CacheFileError(_foreign_message(path) if not path.is_dir() else
+                             f"cache file {path} is a directory: choose another --cache-dir")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CacheFileError(f"cannot create the cache directory {path.parent}: {parent} is a file")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CacheFileError(f"cache location {parent} is not writable: choose another --cache-dir")
+
+
+def _move_aside(path: Path, why: str) -> Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%dT%H%M%S")
+    aside = path.with_name(f"{path.name}.{why}-{stamp}")
+    k = 1
+    while aside.exists() or aside.is_symlink():
+        k += 1
+        aside = path.with_name(f"{path.name}.{why}-{stamp}-{k}")
+    os.replace(path, aside)
+    return aside
+
+
+def write_entry(path: Path, key: str, entry: dict, overwrite: bool = False) -> None:
+    """Add ``entry`` under ``key`` (read, update, write a temporary file, rename: never a half-written file).
+
+    A file of another format is refused (:class:`CacheFileError`) unless ``overwrite``, which
+    moves it aside first; an unreadable one is moved aside with a warning (its name said).
+    Neither is ever deleted.
+    """
+    path = Path(path)
+    check_cache_file(path, overwrite)
     path.parent.mkdir(parents=True, exist_ok=True)
-    entries = read_cache(path)
+    state, value = _load(path)
+    entries = value if state == "ours" else {}
+    if state == "unreadable":
+        aside = _move_aside(path, "unreadable")
+        warnings.warn(f"baselines.tuning: the cache {path} could not be read ({value}); moved it aside to "
+                      f"{aside.name} and started a new cache", stacklevel=2)
+    elif state == "foreign":  # only with overwrite (check_cache_file refused it otherwise)
+        aside = _move_aside(path, "not-a-cache")
+        warnings.warn(f"baselines.tuning: {path} was not a tuning cache; --overwrite: moved it aside to "
+                      f"{aside.name} and started a new cache", stacklevel=2)
+    entries = dict(entries)
     entries[key] = entry
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps({"format": 1, "entries": dict(sorted(entries.items()))}, indent=1, sort_keys=True)
-                   + "\n")
+    tmp.write_text(json.dumps({"format": CACHE_FORMAT, "entries": dict(sorted(entries.items()))}, indent=1,
+                              sort_keys=True) + "\n")
     os.replace(tmp, path)
 
 

@@ -17,19 +17,34 @@ from hyperloop_env import POD_ID, plugins
 from hyperloop_env.benchmark import suite as suite_mod
 from hyperloop_env.benchmark.engine import BACKENDS, DEFAULT_CONTROLLERS, ModelSpec, load_model_policy, run_benchmark
 from hyperloop_env.envs.core import SCENARIOS
-from hyperloop_env.metrics.evaluation import EVAL_SEED_BASE, parse_seed_spec
-from hyperloop_env.utils.cli import positive_int
+from hyperloop_env.metrics.evaluation import EVAL_SEED_BASE, MAX_SEEDS, parse_seed_spec
+from hyperloop_env.utils.cli import bounded_int
 from hyperloop_env.utils.outdir import HELP_TEXT as _OUT_HELP
 from hyperloop_env.utils.outdir import OutputDir, OutputDirError
 
+#: ceilings of the command line's counts (in --help; checked while parsing, before anything is allocated)
+MAX_BOOTSTRAP_REPS = 100_000
+MAX_WORKERS = 256
+
 
 def parse_seeds(text: str) -> list[int]:
-    """``N`` (N evaluation seeds from EVAL_SEED_BASE), ``a-b`` or ``a,b,c``."""
+    """``N`` (N evaluation seeds from EVAL_SEED_BASE), ``a-b`` or ``a,b,c``; at most :data:`MAX_SEEDS` seeds."""
+    text = text.strip()
     try:
         spec = parse_seed_spec(text)
-    except ValueError:
+    except ValueError as e:
+        if "more than the limit" in str(e):
+            raise argparse.ArgumentTypeError(f"--seeds {e}") from None
         raise argparse.ArgumentTypeError(f"--seeds must be N >= 1, A-B or A,B,C; got {text!r}") from None
-    return spec if isinstance(spec, list) else list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + spec))
+    if isinstance(spec, int):
+        if spec >= EVAL_SEED_BASE:  # looks like a seed: say how it is read
+            raise argparse.ArgumentTypeError(
+                f"--seeds {text} is read as a count of seeds ({spec:,} seeds from {EVAL_SEED_BASE:,}), more than the "
+                f"limit of {MAX_SEEDS:,}; for the one seed {text} write {text}-{text}")
+        if spec > MAX_SEEDS:
+            raise argparse.ArgumentTypeError(f"--seeds {text}: {spec:,} seeds is more than the limit of {MAX_SEEDS:,}")
+        return list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + spec))
+    return spec
 
 
 def check_env_kwargs(env_id: str, env_kwargs: dict) -> None:
@@ -57,15 +72,19 @@ def build_parser():
                         "'standard' (hyperloop_env/benchmark/suites/standard.yaml) or a YAML file of your own; writes "
                         "leaderboard.md/.json with normalised scores beside the per-condition report")
     p.add_argument("--conditions", default=None, help="with --suite: only these conditions (comma-separated)")
-    p.add_argument("--seeds-per-condition", type=positive_int, default=None,
-                   help="with --suite: the first N of each condition's seeds (a quicker, less precise run)")
-    p.add_argument("--bootstrap-reps", type=positive_int, default=2000,
-                   help="with --suite: stratified-bootstrap resamples of the aggregate CIs (default 2000)")
+    p.add_argument("--seeds-per-condition", type=bounded_int("--seeds-per-condition", suite_mod.MAX_SEEDS_PER_CONDITION,
+                                                               "seeds per suite condition"), default=None,
+                   help="with --suite: the first N of each condition's seeds (a quicker, less precise run); at most "
+                        f"{suite_mod.MAX_SEEDS_PER_CONDITION}")
+    p.add_argument("--bootstrap-reps", type=bounded_int("--bootstrap-reps", MAX_BOOTSTRAP_REPS), default=2000,
+                   help="with --suite: stratified-bootstrap resamples of the aggregate CIs (default 2000, at most "
+                        f"{MAX_BOOTSTRAP_REPS:,})")
     p.add_argument("--env", default=None, help=f"env id (default {POD_ID})")
     p.add_argument("--env-kwargs", default=None, help="JSON dict of env arguments, e.g. '{\"actuators\": \"ideal\"}'")
     p.add_argument("--scenarios", default=None, help=f"comma-separated (default: all: {','.join(SCENARIOS)})")
     p.add_argument("--seeds", type=parse_seeds, default=None,
-                   help=f"N (N seeds from {EVAL_SEED_BASE}), A-B or A,B,C (default 5)")
+                   help=f"N (N seeds from {EVAL_SEED_BASE}), A-B or A,B,C (default 5); at most {MAX_SEEDS:,} seeds "
+                        f"(a bare N is always a count: the one seed {EVAL_SEED_BASE} is {EVAL_SEED_BASE}-{EVAL_SEED_BASE})")
     p.add_argument("--reference", default=None,
                    help="controller for paired differences: one of those evaluated, or 'none' (default: passive, "
                         "when it is evaluated)")
@@ -79,8 +98,9 @@ def build_parser():
                         "scenario) pairs over workers")
     p.add_argument("--address", default=None, help="Ray cluster address (auto or HOST:PORT; default: a local "
                                                    "Ray instance)")
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help="local: pool size; ray without --address: CPUs of the local instance (default: all CPUs)")
+    p.add_argument("--workers", type=bounded_int("--workers", MAX_WORKERS), default=None,
+                   help="local: pool size; ray without --address: CPUs of the local instance (default: all CPUs; "
+                        f"at most {MAX_WORKERS})")
     return p
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from hyperloop_env.benchmark.engine import observation_label
+from hyperloop_env.benchmark.report import suite_seeds_phrase
 from hyperloop_env.benchmark.writer import write_benchmark_files
 from hyperloop_env.metrics import scores as sc
 from hyperloop_env.metrics.evaluation import summarize
@@ -116,7 +117,8 @@ def finding(board: dict) -> list[str]:
     rows = [r for r in board["rows"] if r.get("iqm")]
     conds = board["suite"]["conditions"]
     n_seeds = {len(c["seeds"]) for c in conds}
-    seeds = f"{n_seeds.pop()} held-out seeds each" if len(n_seeds) == 1 else "their own held-out seeds"
+    seeds = suite_seeds_phrase(n_seeds.pop() if len(n_seeds) == 1 else None,
+                               [s for c in conds for s in c["seeds"]])
     out = [f"Suite `{board['suite']['name']}`: {len(conds)} conditions, {seeds}; score 0 = "
            f"{board['suite']['zero']}, 1 = the best of {', '.join(board['suite']['references'])} in each condition, "
            f"an early end = {board['score']['failure_score']:g}."]

@@ -435,6 +435,27 @@ def metrics_table_lines(summary: dict, meta: dict, scenario: str, reference: str
     return lines
 
 
+#: what a report says of seeds in the range the project trains on (the one-off benchmark and the suite alike)
+TRAINING_RANGE_NOTE = (f"**seeds below {EVAL_SEED_BASE:,} lie in the range the project trains on**: not held out "
+                       "unless the model was trained elsewhere")
+
+
+def seeds_held_out(seeds) -> bool:
+    """All ``seeds`` are at or above :data:`~hyperloop_env.metrics.evaluation.EVAL_SEED_BASE` (the project trains below it)."""
+    return all(int(s) >= EVAL_SEED_BASE for s in seeds)
+
+
+def suite_seeds_phrase(n_seeds, seeds) -> str:
+    """``"5 held-out seeds each"`` for a suite's conditions, or the same count flagged when some lie in the training range.
+
+    ``n_seeds``: the seeds per condition (None: they differ); ``seeds``: every seed of the suite.
+    """
+    if seeds_held_out(seeds):
+        return f"{n_seeds} held-out seeds each" if n_seeds is not None else "their own held-out seeds"
+    count = f"{n_seeds} seeds each" if n_seeds is not None else "their own seeds"
+    return f"{count} ({TRAINING_RANGE_NOTE})"
+
+
 def seed_sentence(meta: dict) -> str:
     """Whether the evaluation seeds are disjoint from the training seeds, from the seeds actually used.
 
@@ -448,10 +469,9 @@ def seed_sentence(meta: dict) -> str:
         return "evaluation seeds disjoint from the training seeds"
     if known is False:
         return "**some evaluation seeds were also training seeds**"
-    if all(int(s) >= EVAL_SEED_BASE for s in meta["seeds"]):
+    if seeds_held_out(meta["seeds"]):
         return f"held-out seeds >= {EVAL_SEED_BASE:,}, above the project's training seeds"
-    return (f"**seeds below {EVAL_SEED_BASE:,} lie in the range the project trains on**: not held out unless the "
-            "model was trained elsewhere")
+    return TRAINING_RANGE_NOTE
 
 
 def best_reference(summary: dict, controllers, scenario: str):
@@ -509,7 +529,8 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
     lines.append("")
     if meta.get("conditions"):  # a suite's per-condition report: the seeds and env arguments differ by condition
         lines.append(f"Controllers: {', '.join(meta['controllers'])}. Conditions of suite `{meta.get('suite')}`: "
-                     f"{', '.join(meta['scenarios'])}, {n_seeds} held-out seeds each; their env arguments and "
+                     f"{', '.join(meta['scenarios'])}, {suite_seeds_phrase(n_seeds, meta['seeds'])}; their env "
+                     "arguments and "
                      "seeds: [leaderboard.md](leaderboard.md#conditions).")
     else:
         lines.append(f"Controllers: {', '.join(meta['controllers'])}. Scenarios: {', '.join(meta['scenarios'])}. "

@@ -43,7 +43,7 @@ import numpy as np
 
 from hyperloop_env.metrics import criteria, spectra, stats
 
-__all__ = ["parse_seed_spec", "EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize",
+__all__ = ["MAX_SEEDS", "parse_seed_spec", "EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize",
            "actuator_saturation_fraction", "damper_hf_power_share", "actuator_command_bias", "EVAL_SEED_BASE"]
 
 #: evaluation seeds start here; training seeds stay below (disjoint by construction)
@@ -53,15 +53,27 @@ _RECORD_KEYS = ("body_acc_m_s2", "suspension_travel_m", "air_gap_m", "actuator_f
                 "actuator_power_W", "track_m")
 
 
-def parse_seed_spec(text: str) -> list[int] | int:
+#: the most seeds one seed list (``A-B``, ``A,B,C``) or count may name: checked before a list is built
+MAX_SEEDS = 10_000
+
+
+def parse_seed_spec(text: str, max_seeds: int = MAX_SEEDS) -> list[int] | int:
     """The seed grammar shared by the CLIs: ``A-B`` or ``A,B,C`` give a list of seeds,
-    a bare ``N`` gives the int N (each CLI says what a count means). ValueError if malformed."""
+    a bare ``N`` gives the int N (each CLI says what a count means, and bounds it). ValueError if
+    malformed, or if a list would hold more than ``max_seeds`` seeds (checked before it is built;
+    the message says "more than")."""
     text = text.strip()
     if "," in text:
-        seeds = [int(s) for s in text.split(",") if s.strip()]
+        parts = [s for s in text.split(",") if s.strip()]
+        if len(parts) > max_seeds:
+            raise ValueError(f"{text[:40]}...: {len(parts):,} seeds is more than the limit of {max_seeds:,}")
+        seeds = [int(s) for s in parts]
     elif "-" in text[1:]:
         a, b = text.split("-", 1)
-        seeds = list(range(int(a), int(b) + 1))
+        a, b = int(a), int(b)
+        if b - a + 1 > max_seeds:
+            raise ValueError(f"{text}: {b - a + 1:,} seeds is more than the limit of {max_seeds:,}")
+        seeds = list(range(a, b + 1))
     else:
         n = int(text)
         if n < 1:

@@ -13,7 +13,21 @@ from hyperloop_env.reproduce.sections import SECTIONS
 from hyperloop_env.reproduce.writer import build_report, write_report
 from hyperloop_env.utils.outdir import HELP_TEXT, OutputDir, OutputDirError
 
-__all__ = ["main"]
+__all__ = ["main", "DPI_RANGE"]
+
+#: the figure resolutions accepted [dots per inch] (a figure's pixels grow with its square)
+DPI_RANGE = (50, 600)
+
+
+def _dpi(text: str) -> int:
+    lo, hi = DPI_RANGE
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--dpi must be an integer in [{lo}, {hi}], got {text!r}") from None
+    if not lo <= v <= hi:
+        raise argparse.ArgumentTypeError(f"--dpi {text} is outside the accepted range [{lo}, {hi}] dots per inch")
+    return v
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -24,13 +38,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", default="reproduction", help="output directory. " + HELP_TEXT)
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the files a previous run listed in --out's manifest (never other files)")
-    parser.add_argument("--dpi", type=int, default=120, help="figure resolution [dots per inch]")
+    parser.add_argument("--dpi", type=_dpi, default=120,
+                        help=f"figure resolution [dots per inch], {DPI_RANGE[0]} to {DPI_RANGE[1]} (default 120)")
     parser.add_argument("--only", action="append", choices=[s.name for s in SECTIONS], metavar="SECTION",
                         help="compute only this section (repeatable); default: all of "
                              + ", ".join(s.name for s in SECTIONS))
     args = parser.parse_args(argv)
-    if args.dpi <= 0:
-        parser.error(f"--dpi must be > 0, got {args.dpi}")
     sections = [s for s in SECTIONS if args.only is None or s.name in args.only]
     t0 = time.perf_counter()
     try:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["positive_int"]
+__all__ = ["positive_int", "bounded_int"]
 
 
 def positive_int(text: str) -> int:
@@ -16,3 +16,20 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return v
+
+
+def bounded_int(flag: str, limit: int, what: str = ""):
+    """An argparse type: :func:`positive_int` at most ``limit`` (a documented ceiling), checked before any work.
+
+    The message names the flag, the value and the limit (``what`` says what the limit protects).
+    """
+
+    def parse(text: str) -> int:
+        v = positive_int(text)
+        if v > limit:
+            raise argparse.ArgumentTypeError(f"{flag} {text} is more than the limit of {limit:,}"
+                                             + (f" ({what})" if what else ""))
+        return v
+
+    parse.__name__ = f"int <= {limit}"
+    return parse

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -12,6 +13,7 @@ import pytest
 
 from hyperloop_env import benchmark
 from hyperloop_env.benchmark import engine
+from hyperloop_env.utils.outdir import MANIFEST_NAME
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -98,13 +100,64 @@ def test_second_writer_fails_fast_naming_the_first(tmp_path, capsys):
         p.communicate("\n", timeout=30)
 
 
-def test_rerun_into_its_own_directory_keeps_user_files(tmp_path, capsys):
+def test_second_run_into_its_own_directory_needs_overwrite_and_then_holds_only_it(tmp_path, capsys):
     out = tmp_path / "o"
-    assert run_cli(["--controllers", "passive", "--out", str(out), *FAST], capsys)[0] == 0
+    first = ["--controllers", "passive", "--out", str(out), "--seeds", "1", "--scenarios", "step_1mm", "--no-progress"]
+    assert run_cli(first, capsys)[0] == 0
     (out / "notes.md").write_text("mine")
-    assert run_cli(["--controllers", "passive,lead", "--out", str(out), *FAST], capsys)[0] == 0
-    assert (out / "notes.md").read_text() == "mine"
+    before = snapshot(out)
+    second = ["--controllers", "passive,lead", "--out", str(out), "--seeds", "1", "--scenarios", "bump_5mm",
+              "--no-progress"]
+    rc, err = run_cli(second, capsys)
+    assert rc == 2 and "already holds the outputs of an earlier benchmark run" in err
+    assert "use --overwrite to replace that run, or a new --out" in err and "Traceback" not in err
+    assert snapshot(out) == before  # nothing replaced, nothing mixed
+    assert run_cli(second + ["--overwrite"], capsys)[0] == 0
+    assert (out / "notes.md").read_text() == "mine"  # the user's file: never touched
     assert "lead" in (out / "metrics.json").read_text()
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    assert not (out / "figures" / "psd_step_1mm.png").exists()  # the first run's figure: removed
+    assert "figures/psd_step_1mm.png" not in manifest["files"] and "figures/psd_bump_5mm.png" in manifest["files"]
+    on_disk = {rel for rel in snapshot(out) if not rel.startswith(".hyperloop_env")}
+    assert on_disk == set(manifest["files"]) | {"notes.md"}  # exactly the second run's files
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "1000000000"], "--seeds 1000000000 is read as a count of seeds (1,000,000,000 seeds from "
+                                "1,000,000), more than the limit of 10,000; for the one seed 1000000000 write "
+                                "1000000000-1000000000"),
+    (["--seeds", "1000000"], "for the one seed 1000000 write 1000000-1000000"),
+    (["--seeds", "20000"], "--seeds 20000: 20,000 seeds is more than the limit of 10,000"),
+    (["--seeds", "0-999999999"], "--seeds 0-999999999: 1,000,000,000 seeds is more than the limit of 10,000"),
+    (["--backend", "local", "--workers", "100000"], "--workers 100000 is more than the limit of 256"),
+])
+def test_seed_and_worker_counts_are_bounded_before_any_allocation(tmp_path, capsys, argv, message):
+    rc, err = run_cli(["--controllers", "passive", "--out", str(tmp_path / "o"), "--scenarios", "bump_5mm",
+                       "--no-progress", *argv], capsys)
+    assert rc == 2 and message in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds-per-condition", "99999999"], "--seeds-per-condition 99999999 is more than the limit of 1,024"),
+    (["--bootstrap-reps", "1e12"], "--bootstrap-reps 1e12 is more than the limit of 100,000"),
+])
+def test_suite_counts_are_bounded(tmp_path, capsys, argv, message):
+    rc, err = run_cli(["--suite", "standard", "--out", str(tmp_path / "o"), "--no-progress", *argv], capsys)
+    assert rc == 2 and message in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_user_folder_named_like_a_staging_directory_is_kept(tmp_path, capsys):
+    out = tmp_path / "o"
+    mine = out / ".hyperloop_env-staging-backup"
+    mine.mkdir(parents=True)
+    (mine / "precious.txt").write_text("mine")
+    before = snapshot(out)
+    for extra in ([], ["--overwrite"]):
+        rc, err = run_cli(["--controllers", "passive", "--out", str(out), *FAST, *extra], capsys)
+        assert rc == 2 and ".hyperloop_env-staging-backup" in err
+        assert snapshot(out) == before
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -314,3 +314,31 @@ def test_the_local_backend_gives_the_serial_leaderboard(tmp_path):
         b["finding"] = [line for line in b["finding"]]
         boards[backend] = b
     assert boards["serial"] == boards["local"]
+
+
+def test_a_suite_with_training_range_seeds_is_not_called_held_out():
+    from hyperloop_env.benchmark import leaderboard
+    from hyperloop_env.benchmark.report import suite_seeds_phrase
+
+    def board(seeds):
+        return {"rows": [], "suite": {"name": "mine", "conditions": [{"name": "a", "seeds": seeds}], "zero": "passive",
+                                      "references": ["lqr"]},
+                "score": {"failure_score": -1.0, "conditions": {}}}
+
+    low = leaderboard.finding(board([0]))[0]
+    assert "held-out" not in low and "1 seeds each" in low and "lie in the range the project trains on" in low
+    assert "1 held-out seeds each" in leaderboard.finding(board([4_000_000]))[0]  # as before
+    assert suite_seeds_phrase(5, [3_000_000, 12]).startswith("5 seeds each (**seeds below 1,000,000")
+    assert suite_seeds_phrase(None, [3_000_000]) == "their own held-out seeds"
+
+
+def test_a_suite_file_with_seed_zero_is_flagged_in_the_report_and_leaderboard(tmp_path, capsys):
+    suite = _write(tmp_path, "name: low\nzero: passive\nreferences: [lqr]\nconditions:\n  - name: a\n"
+                             "    scenario: step_1mm\n    seeds: [0]\n")
+    assert load_suite(suite).conditions[0].seeds == (0,)  # accepted (a user's suite), but not held out
+    out = tmp_path / "out"
+    assert benchmark.main(["--suite", str(suite), "--controllers", "", "--out", str(out), "--no-progress",
+                           "--bootstrap-reps", "50"]) == 0
+    printed = capsys.readouterr().out
+    for text in (printed, (out / "leaderboard.md").read_text(), (out / "report.md").read_text()):
+        assert "held-out" not in text and "lie in the range the project trains on" in text

@@ -90,16 +90,36 @@ def test_paper_json_values(paper):
     assert paper["meta"]["config"]["speed_m_s"] == 150.0
 
 
-def test_rerun_replaces_its_own_report_and_keeps_other_files(tmp_path, capsys):
+def test_rerun_needs_overwrite_then_holds_only_the_new_report_and_keeps_other_files(tmp_path, capsys):
     out = tmp_path / "rep"
     assert reproduce.main(["--out", str(out), "--only", "uncertainty"]) == 0
+    first = set(json.loads((out / ".hyperloop_env-manifest.json").read_text())["files"])
     (out / "notes.txt").write_text("mine")
-    assert reproduce.main(["--out", str(out), "--only", "passive_linear"]) == 0
+    # a second run into the same directory: refused without --overwrite, nothing changed
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert reproduce.main(["--out", str(out), "--only", "passive_linear"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+    assert reproduce.main(["--out", str(out), "--only", "passive_linear", "--overwrite"]) == 0
     assert (out / "notes.txt").read_text() == "mine"  # not written by the reproduction: kept
     data = json.loads((out / "paper.json").read_text())
     assert "passive_poles" in data and "uncertainty" not in data
+    # the first run's figures are gone: the directory holds exactly the second run (and the user's file)
+    manifest = json.loads((out / ".hyperloop_env-manifest.json").read_text())
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(manifest["files"] + ["notes.txt"])
+    gone = first - set(manifest["files"])
+    assert gone and not any((out / f).exists() for f in gone)
     assert str(out) in capsys.readouterr().out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+
+
+def test_dpi_out_of_range_is_refused_before_work(tmp_path, capsys):
+    for bad in ("20000", "0", "-5", "abc"):
+        with pytest.raises(SystemExit) as e:
+            reproduce.main(["--out", str(tmp_path / "r"), "--dpi", bad])
+        assert e.value.code == 2
+        assert "--dpi" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
 
 
 def test_foreign_directory_is_refused_untouched(tmp_path, capsys):
@@ -122,7 +142,7 @@ def test_failed_report_leaves_previous_one(tmp_path, monkeypatch):
 
     monkeypatch.setattr(reproduce.writer, "_render_figures", boom)  # write_report looks it up there
     with pytest.raises(RuntimeError, match="plotting failed"):
-        reproduce.main(["--out", str(out), "--only", "passive_linear"])
+        reproduce.main(["--out", str(out), "--only", "passive_linear", "--overwrite"])
     assert (out / "paper.json").read_bytes() == before
     assert not (out / "half.png").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]  # staging cleaned up

@@ -10,7 +10,8 @@ import textwrap
 
 import pytest
 
-from hyperloop_env.utils.outdir import LOCK_NAME, MANIFEST_NAME, STAGING_PREFIX, OutputDir, OutputDirError
+from hyperloop_env.utils.outdir import (LOCK_NAME, MANIFEST_NAME, STAGING_MARKER, STAGING_PREFIX, OutputDir,
+                                        OutputDirError, check_output_file, is_staging_dir, write_output_file)
 
 
 def _write(d, files):
@@ -57,21 +58,57 @@ def test_existing_file_is_refused_even_with_overwrite(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
 
 
-def test_rerun_replaces_only_listed_files(tmp_path):
+def test_second_run_is_refused_without_overwrite(tmp_path):
     out = tmp_path / "o"
     with OutputDir(out, "benchmark") as od:
         od.stage(lambda d: _write(d, {"report.md": "v1"}))
+    before = _snapshot(out)
+    with pytest.raises(OutputDirError, match=r"already holds the outputs of an earlier benchmark run \(1 files: "
+                                             r"report.md\): use --overwrite to replace that run, or a new --out"):
+        with OutputDir(out, "benchmark") as od:
+            od.stage(lambda d: _write(d, {"report.md": "v2"}))
+    assert _snapshot(out) == before
+
+
+def test_overwrite_leaves_exactly_the_new_runs_files_and_the_users(tmp_path):
+    out = tmp_path / "o"
+    with OutputDir(out, "benchmark") as od:
+        od.stage(lambda d: _write(d, {"report.md": "v1", "figures/a.png": "a", "figures/old/b.png": "b"}))
     (out / "mine.txt").write_text("user file")
-    with OutputDir(out, "benchmark") as od:  # the same tool: its own directory
-        od.stage(lambda d: _write(d, {"report.md": "v2"}))
+    (out / "figures" / "my_plot.png").write_text("user figure")
+    with OutputDir(out, "benchmark", overwrite=True) as od:
+        od.stage(lambda d: _write(d, {"report.md": "v2", "figures/c.png": "c"}))
+        # until the run succeeds, the manifest still lists the old files (a crash leaves nothing unlisted)
+        assert {"figures/a.png", "figures/c.png"} <= set(json.loads((out / MANIFEST_NAME).read_text())["files"])
     assert (out / "report.md").read_text() == "v2"
+    assert json.loads((out / MANIFEST_NAME).read_text())["files"] == ["figures/c.png", "report.md"]
+    assert not (out / "figures" / "a.png").exists() and not (out / "figures" / "old").exists()
     assert (out / "mine.txt").read_text() == "user file"
+    assert (out / "figures" / "my_plot.png").read_text() == "user figure"
     # a new output landing on the user's file is refused, even with overwrite, and nothing moves
     with pytest.raises(OutputDirError, match="mine.txt"):
         with OutputDir(out, "benchmark", overwrite=True) as od:
             od.stage(lambda d: _write(d, {"report.md": "v3", "mine.txt": "clobber"}))
     assert (out / "report.md").read_text() == "v2"
     assert (out / "mine.txt").read_text() == "user file"
+    # a failed overwrite removes nothing of the old run
+    with pytest.raises(RuntimeError):
+        with OutputDir(out, "benchmark", overwrite=True) as od:
+            raise RuntimeError("evaluation failed")
+    assert (out / "figures" / "c.png").read_text() == "c"
+
+
+def test_resume_continues_its_own_directory_and_removes_nothing(tmp_path):
+    run = tmp_path / "run"
+    with OutputDir(run, "train") as od:
+        od.stage(lambda d: _write(d, {"model.zip": "w1", "checkpoints/c1.zip": "c1"}))
+    with OutputDir(run, "train", resume=True) as od:
+        od.stage(lambda d: _write(d, {"model.zip": "w2", "checkpoints/c2.zip": "c2"}))
+    assert (run / "model.zip").read_text() == "w2" and (run / "checkpoints" / "c1.zip").read_text() == "c1"
+    assert json.loads((run / MANIFEST_NAME).read_text())["files"] == ["checkpoints/c1.zip", "checkpoints/c2.zip",
+                                                                    "model.zip"]
+    with pytest.raises(OutputDirError, match="outputs of 'train'"):  # resume is for the tool's own directory
+        OutputDir(run, "sweep", resume=True).check()
 
 
 def test_other_tools_directory_needs_overwrite(tmp_path):
@@ -101,7 +138,7 @@ def test_failed_build_changes_nothing_and_leaves_no_new_directory(tmp_path):
     with OutputDir(out, "benchmark") as od:
         od.stage(lambda d: _write(d, {"report.md": "old"}))
     with pytest.raises(RuntimeError):
-        with OutputDir(out, "benchmark") as od:
+        with OutputDir(out, "benchmark", overwrite=True) as od:
             od.stage(boom)
     assert (out / "report.md").read_text() == "old"
     assert not any(p.name.startswith(STAGING_PREFIX) for p in out.iterdir())
@@ -112,11 +149,42 @@ def test_stale_staging_of_a_killed_writer_is_cleaned(tmp_path):
     with OutputDir(out, "benchmark") as od:
         od.stage(lambda d: _write(d, {"report.md": "r"}))
     stale = out / f"{STAGING_PREFIX}999-deadbeef"
-    _write(stale, {"metrics.json": "partial"})
-    with OutputDir(out, "benchmark"):
+    _write(stale, {"metrics.json": "partial", STAGING_MARKER: "{}"})
+    with OutputDir(out, "benchmark", overwrite=True):
         pass
     assert not stale.exists()
     assert (out / "report.md").read_text() == "r"
+
+
+@pytest.mark.parametrize("name, marker", [(f"{STAGING_PREFIX}backup", True), (f"{STAGING_PREFIX}999-deadbeef", False),
+                                          (f"{STAGING_PREFIX}backup", False)])
+def test_a_users_folder_named_like_staging_is_never_removed(tmp_path, name, marker):
+    out = tmp_path / "o"
+    mine = out / name
+    _write(mine, {"precious.txt": "mine", **({STAGING_MARKER: "{}"} if marker else {})})
+    before = _snapshot(out)
+    for ow in (False, True):
+        with pytest.raises(OutputDirError, match="not empty"):
+            with OutputDir(out, "benchmark", overwrite=ow):
+                pass
+    assert _snapshot(out) == before
+    assert not is_staging_dir(mine)
+
+
+def test_single_output_file_checks(tmp_path):
+    f = tmp_path / "r.json"
+    f.write_text("keep")
+    with pytest.raises(OutputDirError, match="exists: pass --overwrite"):
+        check_output_file(f)
+    assert check_output_file(f, overwrite=True) == f
+    with pytest.raises(OutputDirError, match="is a directory"):
+        check_output_file(tmp_path, overwrite=True)
+    with pytest.raises(OutputDirError, match="is a file"):
+        check_output_file(f / "x.json")
+    write_output_file(tmp_path / "new" / "a.json", "{}")
+    assert (tmp_path / "new" / "a.json").read_text() == "{}"
+    assert sorted(p.name for p in (tmp_path / "new").iterdir()) == ["a.json"]
+    assert f.read_text() == "keep"
 
 
 def test_unwritable_location_fails_before_work(tmp_path):
