@@ -2,6 +2,8 @@
 
 * :mod:`agents.config`: hyperparameters in YAML keyed by env id (``agents/hyperparams/<algo>.yml``,
   as rl-baselines3-zoo), with unknown keys rejected.
+* :mod:`agents.checks`: the check of every hyperparameter's value, and the ceilings of the sizes.
+* :mod:`agents.literals`: zoo-style literal strings (``"dict(net_arch=[64, 64])"``) read as data, never evaluated.
 * :mod:`agents.residual`: residual mode, the agent's action added to a classical controller's.
 * :mod:`agents.policy`: a trained model as a controller on raw observations (its saved
   normalisation and frame stack applied), for the shared evaluator; :func:`load_policy`.

@@ -6,23 +6,83 @@ turns that into a ``ValueError`` naming the file or flag, the key, the range and
 value. Keys without an entry (rarely used SB3 arguments, Python classes) are checked
 by building the model on a probe env before a run starts (agents.train).
 Re-exported by :mod:`agents.config`.
+
+Booleans are never numbers here (YAML's ``true`` is not 1). Sizes have ceilings, checked before
+anything is allocated (the error names the key, the value and the ceiling); each is far above
+what a run of this benchmark uses, and stops a slip of the keyboard (three zeros too many) before
+it allocates a buffer, a network or a pool of envs:
+
+=============================  ===============  ========================================================
+key                            ceiling          why
+=============================  ===============  ========================================================
+n_timesteps                    10,000,000,000   ~10 days at 12,500 env-steps/s (the fastest config here)
+n_envs, condition_group_size   4,096            each env holds a track and its state; the default is 64
+frame_stack                    1,000            the observation grows by this factor
+eval_seeds, benchmark_seeds    10,000 seeds     the benchmark's own ceiling: every controller x scenario
+                                                x seed is one episode, kept for the report
+seeds in those lists           0 .. 2**32 - 1   numpy's and torch's seed range
+buffer_size                    10,000,000       SAC/TD3's replay buffer, in transitions
+batch_size                     1,000,000        one minibatch on the device
+n_steps                        1,000,000        and PPO's rollout buffer n_steps * n_envs <= 10,000,000
+n_epochs, gradient_steps       10,000           passes over a rollout / updates per step
+policy_kwargs net_arch         64 layers of     a 4,096 x 4,096 layer has 16.8M weights
+                               <= 4,096 units
+policy_kwargs n_critics        16               SAC/TD3's Q networks
+conditions                     1,000            each one is built on a probe env before a run
+env_kwargs max_episode_steps   10,000,000       hyperloop_env.envs.limits.MAX_EPISODE_STEPS
+=============================  ===============  ========================================================
+
+The command line adds its own: ``--eval-seeds`` as ``eval_seeds`` (:mod:`agents.train.cli`),
+``--threads`` <= 1,024, a sweep's ``--seeds`` <= 1,000 training seeds and ``--max-retries`` <= 100
+(:mod:`agents.sweep.plan`); a config file has at most 1,000,000 bytes and 100,000 values
+(:func:`agents.config.load_yaml`), a literal string 10,000 characters (:mod:`agents.literals`).
 """
 
 from __future__ import annotations
 
 import math
+import reprlib
 
 from .algorithms import algo_class
 from .conditions import resolve_conditions
 from .distribution import check_weights
 
+#: the ceilings (see the table above)
+MAX_TIMESTEPS = 10_000_000_000
+MAX_ENVS = 4096
+MAX_FRAME_STACK = 1000
+MAX_EVAL_SEEDS = 10_000
+MAX_SEED = 2**32 - 1
+MAX_BUFFER_SIZE = 10_000_000
+MAX_BATCH_SIZE = 1_000_000
+MAX_N_STEPS = 1_000_000
+MAX_ROLLOUT = 10_000_000  # n_steps * n_envs
+MAX_EPOCHS = 10_000
+MAX_LAYERS = 64
+MAX_LAYER_WIDTH = 4096
+MAX_N_CRITICS = 16
+MAX_CONDITIONS = 1000
+
 
 class BadValue(Exception):
-    """A value a check refuses; ``expected`` says what the key accepts."""
+    """A value a check refuses; ``expected`` says what the key accepts. ``key`` and ``value``: a part of the value
+    (``env_kwargs``'s ``max_episode_steps``) that is the one refused."""
 
-    def __init__(self, expected: str):
+    def __init__(self, expected: str, key: str | None = None, value=None):
         super().__init__(expected)
         self.expected = expected
+        self.key = key
+        self.value = value
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 4, 20, 20, 20
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 200, 200, 60
+
+
+def show(value) -> str:
+    """``repr(value)`` for an error message, shortened (a hostile value may be huge)."""
+    return _REPR.repr(value)
 
 
 def as_number(v):
@@ -44,10 +104,11 @@ def _int_check(minimum: int, maximum: int | None = None, also=()):
         "".join(f" or {a}" for a in also)
 
     def check(v, hp, algo):
-        if v in also and not isinstance(v, bool):
+        if isinstance(v, int) and not isinstance(v, bool) and v in also:
             return v
         n = as_number(v)
-        if n is None or not math.isfinite(n) or float(n) != int(n):
+        # an int is whole however large (float(10**30) is not exactly 10**30); a float or a string must be
+        if n is None or (not isinstance(n, int) and (not math.isfinite(n) or float(n) != int(n))):
             raise BadValue(expected)
         n = int(n)
         if n < minimum or (maximum is not None and n > maximum):
@@ -173,12 +234,14 @@ def _policy_check(v, hp, algo):
 
 
 def _seeds_check(v, hp, algo):
-    expected = "a count >= 1 (that many seeds from 1_000_000) or a non-empty list of integer seeds >= 0"
+    expected = f"a count >= 1 and <= {MAX_EVAL_SEEDS} (that many seeds from 1_000_000) or a non-empty list of at " \
+               f"most {MAX_EVAL_SEEDS} integer seeds in [0, {MAX_SEED}]"
     if isinstance(v, int) and not isinstance(v, bool):
-        if v < 1:
+        if not 1 <= v <= MAX_EVAL_SEEDS:
             raise BadValue(expected)
         return v
-    if not (isinstance(v, list) and v and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v)):
+    if not (isinstance(v, list) and 0 < len(v) <= MAX_EVAL_SEEDS
+            and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= MAX_SEED for s in v)):
         raise BadValue(expected)
     return v
 
@@ -201,8 +264,17 @@ def _noise_type_check(v, hp, algo):
 
 
 def _env_kwargs_check(v, hp, algo):
+    """A mapping (the env checks its own arguments on a probe); ``max_episode_steps``, which gym.make takes for
+    its time limit and no env sees, is checked here."""
+    from hyperloop_env.envs.limits import MAX_EPISODE_STEPS
+
     if not isinstance(v, dict):
         raise BadValue("a mapping of env arguments")
+    if "max_episode_steps" in v:
+        n = v["max_episode_steps"]
+        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= MAX_EPISODE_STEPS):
+            raise BadValue(f"an integer >= 1 and <= {MAX_EPISODE_STEPS} (the time limit gym.make sets)",
+                           key="max_episode_steps", value=n)
     return v
 
 
@@ -213,12 +285,19 @@ def _suite_check(v, hp, algo):
 
 
 def _conditions_check(v, hp, algo):
+    expected = f"null, 'suite:NAME' (e.g. 'suite:standard') or a list of at most {MAX_CONDITIONS} env-argument " \
+               f"mappings"
     if v is None:
         return None
+    if isinstance(v, (list, tuple)) and len(v) > MAX_CONDITIONS:
+        raise BadValue(expected)
     try:
-        return resolve_conditions(v)
+        out = resolve_conditions(v)
     except ValueError:
-        raise BadValue("null, 'suite:NAME' (e.g. 'suite:standard') or a list of env-argument mappings") from None
+        raise BadValue(expected) from None
+    if len(out) > MAX_CONDITIONS:
+        raise BadValue(expected)
+    return out
 
 
 def _condition_weights_check(v, hp, algo):
@@ -260,7 +339,7 @@ def _residual_base_check(v, hp, algo):
 
 def _batch_size_check(v, hp, algo):
     # PPO normalises advantages over a minibatch: SB3 needs at least 2
-    return _int_check(2 if algo == "ppo" else 1)(v, hp, algo)
+    return _int_check(2 if algo == "ppo" else 1, MAX_BATCH_SIZE)(v, hp, algo)
 
 
 _FRACTION_OPEN_1 = _float_check(0.0, 1.0, lo_open=True)  # (0, 1]
@@ -268,10 +347,10 @@ _FRACTION_OPEN_1 = _float_check(0.0, 1.0, lo_open=True)  # (0, 1]
 #: key -> check(value, hp, algo) -> normalised value (raises BadValue)
 CHECKS = {
     # training keys
-    "n_timesteps": _int_check(1),
+    "n_timesteps": _int_check(1, MAX_TIMESTEPS),
     "policy": _policy_check,
-    "n_envs": _int_check(1),
-    "frame_stack": _int_check(1),
+    "n_envs": _int_check(1, MAX_ENVS),
+    "frame_stack": _int_check(1, MAX_FRAME_STACK),
     "residual": _bool_check,
     "residual_base": _residual_base_check,
     "residual_scale": _float_check(0.0),
@@ -282,7 +361,7 @@ CHECKS = {
     "condition_weights": _condition_weights_check,  # before conditions: a mapping reads the suite's names
     "conditions": _conditions_check,
     "benchmark_suite": _optional(_suite_check),
-    "condition_group_size": _int_check(1),
+    "condition_group_size": _int_check(1, MAX_ENVS),
     "eval_freq": _int_check(0),
     "eval_seeds": _seeds_check,
     "eval_scenarios": _scenarios_check,
@@ -294,14 +373,14 @@ CHECKS = {
     # Stable-Baselines3 arguments
     "learning_rate": _schedule_check,
     "batch_size": _batch_size_check,
-    "buffer_size": _int_check(1),
+    "buffer_size": _int_check(1, MAX_BUFFER_SIZE),
     "learning_starts": _int_check(0),
     "gamma": _FRACTION_OPEN_1,
     "tau": _FRACTION_OPEN_1,
     "train_freq": _train_freq_check,
-    "gradient_steps": _int_check(1, also=(-1,)),
-    "n_steps": _int_check(1),
-    "n_epochs": _int_check(1),
+    "gradient_steps": _int_check(1, MAX_EPOCHS, also=(-1,)),
+    "n_steps": _int_check(1, MAX_N_STEPS),
+    "n_epochs": _int_check(1, MAX_EPOCHS),
     "ent_coef": _ent_coef_check,
     "target_entropy": _target_entropy_check,
     "target_update_interval": _int_check(1),
@@ -324,4 +403,15 @@ CHECKS = {
     "rollout_buffer_class": _class_check,
     "replay_buffer_kwargs": _mapping_check,
     "rollout_buffer_kwargs": _mapping_check,
+}
+
+#: the keys that take true / false (every other key refuses a boolean: YAML's true is not the number 1)
+BOOL_KEYS = frozenset(k for k, c in CHECKS.items() if c is _bool_check)
+
+#: the ceilings of the module's table, per key (the largest value a check accepts)
+CEILINGS = {
+    "n_timesteps": MAX_TIMESTEPS, "n_envs": MAX_ENVS, "condition_group_size": MAX_ENVS,
+    "frame_stack": MAX_FRAME_STACK, "eval_seeds": MAX_EVAL_SEEDS, "benchmark_seeds": MAX_EVAL_SEEDS,
+    "buffer_size": MAX_BUFFER_SIZE, "batch_size": MAX_BATCH_SIZE, "n_steps": MAX_N_STEPS, "n_epochs": MAX_EPOCHS,
+    "gradient_steps": MAX_EPOCHS,
 }

@@ -12,13 +12,16 @@ Two kinds of keys are accepted:
   passed through, except the ones the trainer sets itself (:data:`RESERVED_ARGS`).
 
 Anything else raises a ``ValueError`` that names the offending keys. Every value is checked
-for type and range (:data:`CHECKS`: a check per key, SB3's arguments included), and the
+for type and range (:data:`CHECKS`: a check per key, SB3's arguments included; booleans are
+never numbers; sizes have ceilings, tabled in :mod:`agents.checks`), and the
 message names the file or flag the value came from (the ``--config`` path as given, or
 ``agents/hyperparams/<algo>.yml``), the key, the accepted range and the value. YAML's
 numeric strings (``3e-4``, ``1e5``: PyYAML reads them as strings) count as numbers.
 
 Zoo conventions kept: ``policy_kwargs`` and ``normalize`` may be Python-literal
-strings (``"dict(net_arch=[64, 64])"``, ``"{'norm_obs': True, 'norm_reward': False}"``),
+strings (``"dict(net_arch=[64, 64])"``, ``"{'norm_obs': True, 'norm_reward': False}"``), read as
+data by :func:`agents.literals.parse_literal` (numbers, strings, lists, ``dict(...)``, torch's
+activation modules and optimizers such as ``nn.ReLU``; nothing in a config is evaluated),
 ``learning_rate`` may be ``"lin_3e-4"`` (linear decay to 0), and TD3/SAC action
 noise comes from ``noise_type`` / ``noise_std``. :func:`load_hyperparams` returns
 the merged, validated dict in this YAML-serialisable form (what ``config.yml`` of
@@ -38,7 +41,9 @@ from typing import Any
 import yaml
 
 from .algorithms import ALGOS, algo_class  # the algorithms (re-exported)
-from .checks import CHECKS, BadValue, as_number  # per-key value checks (re-exported: CHECKS)
+from .checks import (  # the per-key value checks (re-exported: CHECKS) and their ceilings
+    CHECKS, MAX_LAYER_WIDTH, MAX_LAYERS, MAX_N_CRITICS, MAX_ROLLOUT, BadValue, as_number, show)
+from .literals import parse_literal  # zoo-style literal strings, read as data
 
 __all__ = [
     "ALGOS",
@@ -64,11 +69,11 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 
 #: keys handled by the trainer, with their defaults (documented in agents/hyperparams/*.yml)
 TRAINING_KEYS: dict[str, Any] = {
-    "n_timesteps": 100_000,  # total environment steps
+    "n_timesteps": 100_000,  # total environment steps (at most 10_000_000_000)
     "policy": "MlpPolicy",
-    "n_envs": 1,  # parallel envs (PPO: native vector env when > 1; SAC/TD3: DummyVecEnv)
+    "n_envs": 1,  # parallel envs, at most 4096 (PPO: native vector env when > 1; SAC/TD3: DummyVecEnv)
     "normalize": False,  # VecNormalize: bool, or a dict / dict-string of VecNormalize kwargs
-    "frame_stack": 1,  # VecFrameStack history length (1 = off)
+    "frame_stack": 1,  # VecFrameStack history length (1 = off; at most 1000)
     "residual": False,  # act as a residual on a classical controller (agents.residual)
     "residual_base": "lead_pd",  # the residual's base controller (baselines.make_controller name)
     "residual_scale": 0.5,  # env action = clip(base + scale * agent, -1, 1)
@@ -86,10 +91,10 @@ TRAINING_KEYS: dict[str, Any] = {
     # "suite:NAME", a mapping {condition name: number} (unnamed conditions weigh 1)
     "condition_weights": None,
     "eval_freq": 10_000,  # env steps between in-training evaluations (0 = off)
-    "eval_seeds": 2,  # in-training evaluation: N seeds from 1_000_000, or a list
+    "eval_seeds": 2,  # in-training evaluation: N seeds from 1_000_000, or a list (at most 10_000 seeds)
     "eval_scenarios": ["roughness"],
     "checkpoint_freq": 10_000,  # env steps between checkpoints (0 = off)
-    "benchmark_seeds": 5,  # final benchmark: N seeds from 1_000_000, or a list
+    "benchmark_seeds": 5,  # final benchmark: N seeds from 1_000_000, or a list (at most 10_000 seeds)
     "benchmark_suite": None,  # final benchmark on a suite instead ("standard"): the leaderboard in the run directory
     "benchmark_scenarios": ["roughness", "bump_5mm", "step_1mm", "white_noise_1mm", "combined_sines"],
     "noise_type": None,  # action noise for SAC/TD3: "normal" or "ornstein-uhlenbeck"
@@ -116,21 +121,63 @@ def accepted_keys(algo: str) -> set[str]:
     return set(TRAINING_KEYS) | constructor_args(algo)
 
 
+#: the largest config file read (the shipped ones have a few kB)
+MAX_CONFIG_BYTES = 1_000_000
+#: the most values a config may hold, counted through YAML's aliases (which can repeat a value a billion times)
+MAX_CONFIG_VALUES = 100_000
+
+
+def _count_values(data, budget: int) -> int:
+    """How many values ``data`` holds (lists and mappings walked, shared ones counted each time), up to ``budget``."""
+    stack, n = [data], 0
+    while stack and n <= budget:
+        v = stack.pop()
+        n += 1
+        if isinstance(v, dict):
+            stack.extend(v.keys())
+            stack.extend(v.values())
+        elif isinstance(v, (list, tuple)):
+            stack.extend(v)
+    return n
+
+
 def load_yaml(path: str | Path) -> dict:
-    """Read a YAML mapping; ``ValueError`` (naming the file) if it is not one."""
+    """Read a YAML mapping; ``ValueError`` (naming the file) if it is not one, or not a readable file of at most
+    :data:`MAX_CONFIG_BYTES` bytes and :data:`MAX_CONFIG_VALUES` values; ``FileNotFoundError`` if it is missing."""
     path = Path(path)
     try:
-        text = path.read_text()
+        if not path.exists():
+            raise FileNotFoundError(f"config file not found: {path}")
+        if path.is_dir():
+            raise ValueError(f"{path}: expected a YAML config file, got a directory")
+        if not path.is_file():
+            raise ValueError(f"{path}: expected a YAML config file, got a special file (a device, a pipe or a "
+                             f"socket)")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
-        raise FileNotFoundError(f"config file not found: {path}") from None
+        raise
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read the config file: {e.strerror or e}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ValueError(f"{path}: expected a config file of at most {MAX_CONFIG_BYTES} bytes, got a larger file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file (not UTF-8): expected a YAML config file") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise ValueError(f"{path}: not valid YAML: {e}") from None
+    except RecursionError:
+        raise ValueError(f"{path}: not a config file: nested too deeply") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    if _count_values(data, MAX_CONFIG_VALUES) > MAX_CONFIG_VALUES:
+        raise ValueError(f"{path}: expected at most {MAX_CONFIG_VALUES} values (aliases counted each time they are "
+                         f"used), got more")
     return data
 
 
@@ -150,12 +197,12 @@ def _entry_for(data: dict, env_id: str, source: str) -> dict | None:
     short = env_id.split("/", 1)[-1]
     key = env_id if env_id in data else short if short in data else None
     if key is None:
-        raise ValueError(f"{source} has no entry for {env_id!r}; its env ids: {sorted(map(str, data))}")
+        raise ValueError(f"{source} has no entry for {env_id!r}; its env ids: {show(sorted(map(str, data)))}")
     entry = data[key]
     if entry is None:
         return {}
     if not isinstance(entry, dict):
-        raise ValueError(f"{source}: the entry for {key!r} must be a mapping, got {entry!r}")
+        raise ValueError(f"{source}: the entry for {key!r} must be a mapping, got {show(entry)}")
     return entry
 
 
@@ -256,13 +303,16 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
     all), named at the start of the error message. Every error says the key and the
     accepted values.
     """
+    if not isinstance(hp, dict):
+        raise ValueError(f"{_where(sources, '')}expected a mapping of hyperparameters, got {show(hp)}")
     accepted = accepted_keys(algo)
     bad = sorted(str(k) for k in hp if k not in accepted)
     if bad:
-        hints = {b: difflib.get_close_matches(b, accepted, n=1) for b in bad}
-        hint = "; ".join(f"{b!r}: did you mean {m[0]!r}?" for b, m in hints.items() if m)
-        _fail(sources, bad[0],
-              f"unknown {algo} hyperparameter(s) {bad}{' (' + hint + ')' if hint else ''}; accepted: training keys "
+        hints = {b: difflib.get_close_matches(b, accepted, n=1) for b in bad[:5]}
+        hint = "; ".join(f"{b!r}: did you mean {m[0]!r}?" for b, m in list(hints.items())[:5] if m)
+        _fail(sources, next(k for k in hp if str(k) == bad[0]),
+              f"unknown {algo} hyperparameter(s) {show(bad)}{' (' + hint + ')' if hint else ''}; accepted: training "
+              f"keys "
               f"{sorted(TRAINING_KEYS)} and "
               f"{algo_class(algo).__name__} arguments {sorted(constructor_args(algo))}")
     hp = {**copy.deepcopy(TRAINING_KEYS), **copy.deepcopy(hp)}
@@ -272,7 +322,8 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
         try:
             hp[key] = check(hp[key], hp, algo)
         except BadValue as e:
-            _fail(sources, key, f"{key}: expected {e.expected}, got {hp[key]!r}")
+            name = f"{key}.{e.key}" if e.key else key
+            _fail(sources, key, f"{name}: expected {e.expected}, got {show(hp[key] if e.key is None else e.value)}")
     try:
         normalize_kwargs(hp)  # parses (raises on a bad value)
     except ValueError as e:
@@ -305,6 +356,11 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
     if algo == "ppo" and "n_steps" in hp and hp["n_steps"] * hp["n_envs"] < 2:
         _fail(sources, "n_steps", f"n_steps: expected n_steps * n_envs >= 2 (PPO's advantage normalisation), got "
                                   f"n_steps {hp['n_steps']} with n_envs {hp['n_envs']}")
+    rollout = int(hp.get("n_steps", 2048)) * hp["n_envs"]  # SB3's default n_steps
+    if algo == "ppo" and rollout > MAX_ROLLOUT:
+        key = "n_steps" if "n_steps" in hp else "n_envs"
+        _fail(sources, key, f"{key}: expected n_steps * n_envs <= {MAX_ROLLOUT} (PPO's rollout buffer holds that "
+                            f"many transitions), got n_steps {hp.get('n_steps', 2048)} with n_envs {hp['n_envs']}")
     if algo in ("sac", "td3") and isinstance(hp.get("train_freq"), list) and hp["train_freq"][1] == "episode" \
             and hp["n_envs"] > 1:
         _fail(sources, "train_freq", f"train_freq: expected a number of steps with n_envs {hp['n_envs']} > 1 "
@@ -313,46 +369,47 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
 
 
 def _check_policy_kwargs(pk: dict, algo: str):
-    """net_arch and activation_fn, the policy arguments a typo most often breaks; the rest at the probe build."""
+    """net_arch, activation_fn and n_critics, the policy arguments a typo most often breaks (net sizes bounded by
+    :data:`agents.checks.MAX_LAYERS` and :data:`agents.checks.MAX_LAYER_WIDTH` before a network is built); the
+    rest at the probe build."""
     import torch
 
     def layers(v):
-        return isinstance(v, (list, tuple)) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 1
-                                                    for n in v)
+        return isinstance(v, (list, tuple)) and len(v) <= MAX_LAYERS and all(
+            isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= MAX_LAYER_WIDTH for n in v)
 
     heads = ("pi", "vf") if algo == "ppo" else ("pi", "qf")
     if "net_arch" in pk:
         v = pk["net_arch"]
         ok = layers(v) or (isinstance(v, dict) and v and set(v) <= set(heads) and all(layers(x) for x in v.values()))
         if not ok:
-            raise ValueError(f"policy_kwargs: net_arch: expected a list of layer sizes >= 1 (e.g. [64, 64]) or "
-                             f"dict({'=[...], '.join(heads)}=[...]), got {v!r}")
+            raise ValueError(f"policy_kwargs: net_arch: expected a list of layer sizes >= 1 and <= {MAX_LAYER_WIDTH} "
+                             f"(at most {MAX_LAYERS} layers; e.g. [64, 64]) or dict({'=[...], '.join(heads)}=[...]), "
+                             f"got {show(v)}")
     if "activation_fn" in pk:
         v = pk["activation_fn"]
         if not (isinstance(v, type) and issubclass(v, torch.nn.Module)):
             raise ValueError(f"policy_kwargs: activation_fn: expected a torch module class such as nn.ReLU or "
-                             f"nn.Tanh, got {v!r}")
+                             f"nn.Tanh, got {show(v)}")
     if "log_std_init" in pk:
         n = as_number(pk["log_std_init"])
         if n is None or not math.isfinite(n):
-            raise ValueError(f"policy_kwargs: log_std_init: expected a finite number, got {pk['log_std_init']!r}")
-
-
-_LITERAL_NAMESPACE = None
-
-
-def _eval_literal(text: str, what: str):
-    """Evaluate a zoo-style literal (``dict(...)``, ``nn.ReLU``) with no builtins but these names."""
-    global _LITERAL_NAMESPACE
-    if _LITERAL_NAMESPACE is None:
-        import torch
-
-        _LITERAL_NAMESPACE = {"__builtins__": {}, "dict": dict, "list": list, "tuple": tuple, "True": True,
-                              "False": False, "None": None, "nn": torch.nn, "th": torch, "torch": torch}
-    try:
-        return eval(text, dict(_LITERAL_NAMESPACE))  # noqa: S307 - no builtins; config files are the user's own
-    except Exception as e:  # noqa: BLE001
-        raise ValueError(f"{what}: cannot evaluate {text!r}: {e}") from None
+            raise ValueError(f"policy_kwargs: log_std_init: expected a finite number, got {show(pk['log_std_init'])}")
+    if "optimizer_kwargs" in pk:
+        ok = pk["optimizer_kwargs"]
+        if not isinstance(ok, dict):
+            raise ValueError(f"policy_kwargs: optimizer_kwargs: expected a mapping such as dict(eps=1e-5), got "
+                             f"{show(ok)}")
+        for k in ("eps", "weight_decay", "alpha", "momentum", "lr"):
+            n = ok.get(k, 0.0)
+            if isinstance(n, bool) or not isinstance(n, (int, float)) or not math.isfinite(n) or n < 0:
+                raise ValueError(f"policy_kwargs: optimizer_kwargs: {k}: expected a finite number >= 0, got "
+                                 f"{show(ok[k])}")
+    if "n_critics" in pk:
+        n = pk["n_critics"]
+        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= MAX_N_CRITICS):
+            raise ValueError(f"policy_kwargs: n_critics: expected an integer >= 1 and <= {MAX_N_CRITICS}, got "
+                             f"{show(n)}")
 
 
 def parse_policy_kwargs(value) -> dict:
@@ -360,9 +417,10 @@ def parse_policy_kwargs(value) -> dict:
     if value is None:
         return {}
     if isinstance(value, str):
-        value = _eval_literal(value, "policy_kwargs")
-    if not isinstance(value, dict):
-        raise ValueError(f"policy_kwargs must be a dict or a string such as 'dict(net_arch=[64, 64])', got {value!r}")
+        value = parse_literal(value, "policy_kwargs")
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise ValueError(f"policy_kwargs must be a dict (of argument names) or a string such as "
+                         f"'dict(net_arch=[64, 64])', got {show(value)}")
     return value
 
 
@@ -370,29 +428,29 @@ def normalize_kwargs(hp: dict) -> dict | None:
     """VecNormalize keyword arguments, or None when normalisation is off."""
     v = hp.get("normalize", False)
     if isinstance(v, str):
-        v = _eval_literal(v, "normalize")
+        v = parse_literal(v, "normalize")
     if v is False or v is None:
         return None
     kw: dict = {}
     if isinstance(v, dict):
         allowed = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon", "gamma"}
-        bad = sorted(set(v) - allowed)
+        bad = sorted(map(str, set(v) - allowed))
         if bad:
             raise ValueError(f"normalize: unknown VecNormalize argument(s) {bad}; accepted: {sorted(allowed)}")
         kw = dict(v)
         for key in ("norm_obs", "norm_reward"):
             if key in kw and not isinstance(kw[key], bool):
-                raise ValueError(f"normalize: {key}: expected true or false, got {kw[key]!r}")
+                raise ValueError(f"normalize: {key}: expected true or false, got {show(kw[key])}")
         for key in ("clip_obs", "clip_reward", "epsilon"):
             n = as_number(kw.get(key, 1.0))
             if n is None or not math.isfinite(n) or n <= 0 or isinstance(kw.get(key), str):
-                raise ValueError(f"normalize: {key}: expected a number > 0, got {kw[key]!r}")
+                raise ValueError(f"normalize: {key}: expected a number > 0, got {show(kw[key])}")
         if "gamma" in kw:
             n = as_number(kw["gamma"])
             if n is None or isinstance(kw["gamma"], str) or not 0 < n <= 1:
-                raise ValueError(f"normalize: gamma: expected a number in (0, 1], got {kw['gamma']!r}")
+                raise ValueError(f"normalize: gamma: expected a number in (0, 1], got {show(kw['gamma'])}")
     elif v is not True:
-        raise ValueError(f"normalize must be true/false or a dict of VecNormalize arguments, got {v!r}")
+        raise ValueError(f"normalize must be true/false or a dict of VecNormalize arguments, got {show(v)}")
     kw.setdefault("gamma", hp.get("gamma", 0.99))
     return kw
 

@@ -18,15 +18,18 @@ from hyperloop_env.utils.io import atomic_write_text, read_json
 from hyperloop_env.utils.outdir import HELP_TEXT as _OUT_HELP
 from hyperloop_env.utils.outdir import OutputDir, OutputDirError, read_manifest
 
+from ..train.cli import MAX_THREADS
 from ..train.cli import build_parser as train_parser
 from ..train.cli import main as train_main
 from ..train.common import CLIError as TrainCLIError
 from ..train.envs import env_short_name, resolve_env_id
+from ..train.prepare import check_name
 from ..train.rundir import write_adopted_manifest
 from .aggregation import aggregate
 from .backends import LocalBackend, RayBackend, run_trials
-from .plan import (DONE, FAIL_ENV, CLIError, TrialSpec, check_train_args, count_at_least, is_complete, parse_algos,
-                   parse_fail_spec, parse_seconds, parse_train_seeds, shared_train_args)
+from .plan import (DONE, FAIL_ENV, MAX_RETRIES, MAX_SWEEP_SEEDS, CLIError, TrialSpec, check_train_args,
+                   count_at_least, is_complete, parse_algos, parse_fail_spec, parse_seconds, parse_train_seeds,
+                   shared_train_args)
 from .report import fmt_ci, write_report
 
 
@@ -87,17 +90,19 @@ def dispatch(argv=None) -> int:
 def add_sweep_arguments(g) -> None:
     """The sweep-only flags (:data:`_SWEEP_ONLY`), on a parser or an argument group."""
     g.add_argument("--seeds", type=parse_train_seeds, default=[0],
-                   help="training seeds: N (0..N-1), A-B or A,B,C (default 0)")
+                   help=f"training seeds: N (0..N-1), A-B or A,B,C (default 0; at most {MAX_SWEEP_SEEDS} seeds, each "
+                        "below 1000000)")
     g.add_argument("--backend", choices=("local", "ray"), default=None,
                    help="local: a process pool on this machine (the default); ray: Ray tasks (the default "
                         "with --address)")
     g.add_argument("--address", default=None,
                    help="Ray cluster to join (auto, HOST:PORT, ray://HOST:10001); default: start a local instance")
     g.add_argument("--num-cpus", type=count_at_least(1), default=None,
-                   help="CPUs of the local pool or local Ray instance (default: all of this machine's)")
+                   help="CPUs of the local pool or local Ray instance (default, and at most: all of this machine's)")
     g.add_argument("--cpus-per-trial", type=count_at_least(1), default=1,
                    help="CPUs reserved by each trial (default 1); trials at once = CPUs // this")
-    g.add_argument("--max-retries", type=count_at_least(0), default=1, help="attempts after a failure (default 1)")
+    g.add_argument("--max-retries", type=count_at_least(0, MAX_RETRIES), default=1,
+                   help=f"attempts after a failure (default 1, at most {MAX_RETRIES})")
     g.add_argument("--trial-timeout", type=parse_seconds, default=None, metavar="S",
                    help="stop (and count as failed) an attempt running longer than S seconds")
 
@@ -128,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-seeds", default=None, help="final benchmark seeds (the same for every run)")
     t.add_argument("--scenarios", default=None, help="final benchmark scenarios, comma-separated")
     t.add_argument("--no-benchmark", action="store_true", help="skip each run's final benchmark")
-    t.add_argument("--threads", type=count_at_least(1), default=1,
+    t.add_argument("--threads", type=count_at_least(1, MAX_THREADS), default=1,
                    help="torch threads of each run (default 1; fixed, so that results do not depend on the "
                         "CPUs a trial gets)")
     t.add_argument("--device", default="cpu")
@@ -175,19 +180,26 @@ def _run(args) -> int:
         except ImportError:
             raise CLIError("--backend ray needs Ray: pip install 'hyperloop_env[distributed]' "
                            "(or use --backend local)") from None
+    if args.num_cpus and not args.address and args.num_cpus > (os.cpu_count() or 1):
+        # more worker processes than CPUs only slow each trial down (and can exhaust this machine's memory)
+        raise CLIError(f"--num-cpus: expected at most this machine's {os.cpu_count() or 1} CPUs, got {args.num_cpus}")
+    name = args.name or f"sweep_{'-'.join(args.algo)}_{env_short_name(env_id)}"
+    try:
+        check_name(name)  # a plain directory name under --out, as train.py's --name
+    except TrainCLIError as e:
+        raise CLIError(str(e)) from None
     train_args = shared_train_args(args, env_id)
     check_train_args(train_args, args.algo)
     fail = parse_fail_spec(os.environ.get(FAIL_ENV))
-    name = args.name or f"sweep_{'-'.join(args.algo)}_{env_short_name(env_id)}"
     sweep_dir = Path(args.out).resolve() / name
     num_cpus = args.num_cpus or os.cpu_count() or 1
     t0 = time.perf_counter()
     _adopt_legacy_sweep(sweep_dir)
     try:
-        OutputDir(sweep_dir, "sweep", overwrite=args.overwrite).check()
+        OutputDir(sweep_dir, "sweep", overwrite=args.overwrite, resume=True).check()
     except OutputDirError as e:
         raise CLIError(str(e)) from None
-    with OutputDir(sweep_dir, "sweep", overwrite=args.overwrite) as od:  # one driver per sweep directory
+    with OutputDir(sweep_dir, "sweep", overwrite=args.overwrite, resume=True) as od:  # one driver per sweep directory
         _check_sweep_args(od, train_args)
         trials, specs = [], []
         for algo in args.algo:

@@ -12,7 +12,9 @@ import dataclasses
 import math
 from pathlib import Path
 
+from ..checks import show
 from ..config import ALGOS, EVAL_SEED_BASE
+from ..train.cli import check_device, seed_count_of
 from ..train.cli import build_parser as train_parser
 from ..train.common import CLIError as TrainCLIError
 from ..train.prepare import check_run, probe_model, resolve_new_run
@@ -42,32 +44,46 @@ def parse_algos(text: str) -> list[str]:
     return algos
 
 
+#: the most training seeds of a sweep (each one is a whole training run per algorithm)
+MAX_SWEEP_SEEDS = 1000
+#: the most attempts after a failure (each one runs the trial again)
+MAX_RETRIES = 100
+
+
 def parse_train_seeds(text: str) -> list[int]:
-    """``N`` (seeds 0..N-1), ``A-B`` or ``A,B,C``; all in [0, 1_000_000)."""
+    """``N`` (seeds 0..N-1), ``A-B`` or ``A,B,C``; all in [0, 1_000_000), at most :data:`MAX_SWEEP_SEEDS`."""
     from hyperloop_env.metrics.evaluation import parse_seed_spec
 
+    n = seed_count_of(text)
+    if n is not None and n > MAX_SWEEP_SEEDS:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_SWEEP_SEEDS} training seeds, got {show(text)} "
+                                         f"({n} seeds)")
     try:
         spec = parse_seed_spec(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected N (seeds 0..N-1), A-B or A,B,C, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected N (seeds 0..N-1), A-B or A,B,C, got {show(text)}") from None
+    if isinstance(spec, int) and spec > MAX_SWEEP_SEEDS:
+        raise argparse.ArgumentTypeError(f"expected a count of at most {MAX_SWEEP_SEEDS} training seeds, got "
+                                         f"{show(text)}")
     seeds = spec if isinstance(spec, list) else list(range(spec))
     seeds = list(dict.fromkeys(seeds))
     bad = [s for s in seeds if not 0 <= s < EVAL_SEED_BASE]
     if bad or not seeds:
-        raise argparse.ArgumentTypeError(f"training seeds must be in [0, {EVAL_SEED_BASE}), got {bad or text!r}")
+        raise argparse.ArgumentTypeError(f"training seeds must be in [0, {EVAL_SEED_BASE}), got {show(bad or text)}")
     return seeds
 
 
-def count_at_least(minimum: int):
-    """An argparse type: an integer >= ``minimum``."""
+def count_at_least(minimum: int, maximum: int | None = None):
+    """An argparse type: an integer >= ``minimum`` (and <= ``maximum``)."""
+    expected = f"an integer >= {minimum}" + (f" and <= {maximum}" if maximum is not None else "")
 
     def parse(text: str) -> int:
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {show(text)}") from None
+        if v < minimum or (maximum is not None and v > maximum):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {show(text)}")
         return v
 
     return parse
@@ -118,6 +134,10 @@ def check_train_args(train_args: list[str], algos: list[str]):
     tp.error = error
     for algo in algos:
         a = tp.parse_args([*train_args, "--algo", algo, "--seed", "0"])
+        try:
+            a.device = check_device(a.device)  # the trials' --device, refused here once if torch cannot use it
+        except TrainCLIError as e:
+            raise CLIError(str(e)) from None
         try:
             s = resolve_new_run(a)
             check_run(s, a.eval_seeds)

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import warnings
 
@@ -13,6 +14,7 @@ from hyperloop_env.utils.outdir import HELP_TEXT as _OUT_HELP
 from hyperloop_env.utils.outdir import OutputDirError
 
 from .. import config as cfg
+from ..checks import MAX_EVAL_SEEDS, MAX_SEED, show
 from .common import DEFAULT_ENV, EXIT_INTERRUPTED, CLIError
 from .evaluation import run_eval_only
 from .training import run_training
@@ -21,17 +23,63 @@ from .training import run_training
 # --------------------------------------------------------------------------- arguments
 
 
+class SeedList(list):
+    """The seeds of ``--eval-seeds``, and how its text was read (``how``: "count", "one seed" or "list")."""
+
+    def __init__(self, seeds, how: str, text: str):
+        super().__init__(seeds)
+        self.how, self.text = how, text
+
+    def describe(self) -> str:
+        """One line saying how ``--eval-seeds`` was read."""
+        if self.how == "one seed":
+            return (f"--eval-seeds {self.text}: read as the one seed {self[0]} (a number >= {cfg.EVAL_SEED_BASE:_} "
+                    f"is a seed; a count N < {cfg.EVAL_SEED_BASE:_} means N seeds from {cfg.EVAL_SEED_BASE:_})")
+        if self.how == "count":
+            return f"--eval-seeds {self.text}: read as a count: {len(self)} seeds, {self[0]} .. {self[-1]}"
+        return f"--eval-seeds {self.text}: {len(self)} seed(s)"
+
+
+def seed_count_of(text: str) -> int | None:
+    """How many seeds ``A-B`` / ``A,B,C`` names, without building the list (None: not that form)."""
+    text = text.strip()
+    if "," in text:
+        return sum(1 for part in text.split(",") if part.strip())
+    if "-" in text[1:]:
+        a, b = text.split("-", 1)
+        try:
+            return int(b) - int(a) + 1
+        except ValueError:
+            return None
+    return None
+
+
 def parse_seeds(text: str) -> list[int]:
-    """``N`` (a count: N seeds from 1_000_000; a number >= 1_000_000 is that one seed), ``A-B`` or ``A,B,C``."""
+    """``N`` (a count: N seeds from 1_000_000, N <= :data:`agents.checks.MAX_EVAL_SEEDS`; a number >= 1_000_000
+    is that one seed), ``A-B`` or ``A,B,C`` (seeds in [0, :data:`agents.checks.MAX_SEED`]), as a :class:`SeedList`."""
     from hyperloop_env.metrics.evaluation import parse_seed_spec
 
+    grammar = "N (a count < 1000000), S (one seed >= 1000000), A-B or A,B,C (integer seeds)"
+    n = seed_count_of(text)
+    if n is not None and n > MAX_EVAL_SEEDS:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_EVAL_SEEDS} seeds, got {show(text)} ({n} seeds)")
     try:
         spec = parse_seed_spec(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected N, A-B or A,B,C (integers), got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected {grammar}, got {show(text)}") from None
     if isinstance(spec, list):
-        return spec
-    return [spec] if spec >= cfg.EVAL_SEED_BASE else cfg.seed_list(spec)
+        bad = [s for s in spec if not 0 <= s <= MAX_SEED]
+        if bad or not spec:
+            raise argparse.ArgumentTypeError(f"expected seeds in [0, {MAX_SEED}], got {show(bad or text)}")
+        return SeedList(spec, "list", text.strip())
+    if spec >= cfg.EVAL_SEED_BASE:
+        if spec > MAX_SEED:
+            raise argparse.ArgumentTypeError(f"expected a seed <= {MAX_SEED}, got {show(text)}")
+        return SeedList([spec], "one seed", text.strip())
+    if spec > MAX_EVAL_SEEDS:
+        raise argparse.ArgumentTypeError(f"expected a count of at most {MAX_EVAL_SEEDS} seeds (or one seed >= "
+                                         f"{cfg.EVAL_SEED_BASE}), got {show(text)}")
+    return SeedList(cfg.seed_list(spec), "count", text.strip())
 
 
 def parse_scenarios(text: str) -> list[str]:
@@ -48,11 +96,27 @@ def parse_scenarios(text: str) -> list[str]:
 def positive_int(text: str) -> int:
     """An integer >= 1 (``1e5`` accepted: float notation of an integer)."""
     try:
-        v = int(float(text)) if "e" in text.lower() else int(text)
+        v = float(text) if "e" in text.lower() else int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {show(text)}") from None
+    if isinstance(v, float):
+        if not (math.isfinite(v) and v == int(v)):
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {show(text)}")
+        v = int(v)
     if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {show(text)}")
+    return v
+
+
+#: the most torch threads a run asks for (torch starts them all; these small networks run fastest on 1)
+MAX_THREADS = 1024
+
+
+def thread_count(text: str) -> int:
+    """``--threads``: an integer in [1, :data:`MAX_THREADS`]."""
+    v = positive_int(text)
+    if v > MAX_THREADS:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_THREADS} threads, got {show(text)}")
     return v
 
 
@@ -85,9 +149,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="env arguments on top of the config's env_kwargs, e.g. '{\"episode_s\": 1.0}'")
     r.add_argument("--resume", default=None, metavar="PATH",
                    help="continue a run: its directory (the newest complete checkpoint) or a checkpoint zip")
-    r.add_argument("--device", default="cpu", help="torch device (default cpu: small MLPs run faster there)")
-    r.add_argument("--threads", type=positive_int, default=1,
-                   help="torch CPU threads (default 1: fastest for these small networks)")
+    r.add_argument("--device", default="cpu",
+                   help="torch device: cpu (the default: small MLPs run faster there), cuda, cuda:N, mps, or auto "
+                        "(cuda when torch sees a GPU, else cpu); a device torch cannot use here is an error")
+    r.add_argument("--threads", type=thread_count, default=1,
+                   help=f"torch CPU threads (default 1: fastest for these small networks; at most {MAX_THREADS})")
     r.add_argument("--verbose", type=int, choices=(0, 1, 2), default=0, help="SB3 verbosity")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
     o = p.add_argument_group("output")
@@ -105,7 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "vecnormalize.pkl lies beside it (otherwise a missing file is an error)")
     b.add_argument("--eval-seeds", type=parse_seeds, default=None,
                    help="final benchmark seeds: N (N seeds from 1_000_000), one seed S >= 1_000_000, A-B or "
-                        "A,B,C (default benchmark_seeds)")
+                        f"A,B,C (default benchmark_seeds; at most {MAX_EVAL_SEEDS} seeds, each in [0, {MAX_SEED}]; "
+                        "the run prints how it read them)")
     b.add_argument("--scenarios", type=parse_scenarios, default=None,
                    help="final benchmark scenarios, comma-separated (default benchmark_scenarios)")
     b.add_argument("--no-benchmark", action="store_true", help="skip the final benchmark")
@@ -115,13 +182,47 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------- main
 
 
+def check_device(text: str) -> str:
+    """``--device``: ``auto`` (cuda if torch sees a GPU, else cpu), ``cpu``, ``cuda``, ``cuda:N`` or ``mps``, refused
+    (:class:`CLIError` naming the device and what this machine has) when torch cannot use it: SB3 would train on
+    the CPU without saying so. Returns the device the run uses."""
+    import torch
+
+    have = ["cpu"] + ([f"cuda (cuda:0 .. cuda:{torch.cuda.device_count() - 1})"] if torch.cuda.is_available()
+                      else []) + (["mps"] if getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()
+                                  else [])
+    if text == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        device = torch.device(text)
+    except (RuntimeError, ValueError, TypeError) as e:
+        raise CLIError(f"--device: expected auto, cpu, cuda, cuda:N or mps, got {show(text)} ({e})") from None
+    if device.type == "cpu":
+        return text
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise CLIError(f"--device: {text!r} asked for, but torch sees no CUDA GPU here (available: "
+                           f"{', '.join(have)}; --device auto takes a GPU when there is one)")
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise CLIError(f"--device: {text!r} asked for, but this machine has {torch.cuda.device_count()} CUDA "
+                           f"GPU(s) (available: {', '.join(have)})")
+        return text
+    if device.type == "mps":
+        if "mps" not in have:
+            raise CLIError(f"--device: {text!r} asked for, but torch sees no MPS device here (available: "
+                           f"{', '.join(have)})")
+        return text
+    raise CLIError(f"--device: expected auto, cpu, cuda, cuda:N or mps, got {show(text)} (Stable-Baselines3 "
+                   f"trains on those; available here: {', '.join(have)})")
+
+
 def _setup_torch(args):
     import torch
 
-    try:
-        torch.device(args.device)
-    except (RuntimeError, ValueError) as e:
-        raise CLIError(f"--device: expected a torch device such as cpu or cuda, got {args.device!r} ({e})") from None
+    given = args.device
+    args.device = check_device(given)
+    if given == "auto":
+        print(f"--device auto: using {args.device}", flush=True)
     torch.set_num_threads(int(args.threads))
 
 
@@ -139,6 +240,10 @@ def main(argv=None) -> int:
     warnings.filterwarnings("ignore", message=".*rich is experimental.*")
     try:
         _setup_torch(args)
+        if isinstance(args.eval_seeds, SeedList):
+            if not args.no_benchmark:
+                print(args.eval_seeds.describe(), flush=True)
+            args.eval_seeds = list(args.eval_seeds)  # plain data from here on (written to JSON and YAML)
         if args.eval_only:
             return run_eval_only(args)
         return run_training(args)

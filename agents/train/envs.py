@@ -6,6 +6,7 @@ The env id (:func:`resolve_env_id`, :func:`env_short_name`), its arguments (:fun
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import gymnasium as gym
 import hyperloop_env  # noqa: F401  (registers the env ids)
 
 from .. import config as cfg
+from ..checks import show
 from ..conditions import ConditionMixVecEnv
 from ..residual import ResidualWrapper, VecResidualWrapper
 from .common import DEFAULT_ENV, CLIError, warn
@@ -66,7 +68,14 @@ def complete_env_kwargs(env_kwargs: dict) -> dict:
     """Add ``max_episode_steps`` when ``episode_s`` is set without it (the time limit must match the track)."""
     kw = dict(env_kwargs)
     if "episode_s" in kw and "max_episode_steps" not in kw:
-        kw["max_episode_steps"] = int(round(float(kw["episode_s"]) / float(kw.get("control_dt_s", 0.005))))
+        episode_s, dt = kw["episode_s"], kw.get("control_dt_s", 0.005)
+        # only for numbers the env can take: anything else (a string, a boolean, NaN) is left to the env's own
+        # check on the probe, whose message names the argument
+        if all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+               for x in (episode_s, dt)):
+            steps = episode_s / dt
+            if math.isfinite(steps):
+                kw["max_episode_steps"] = max(1, int(round(steps)))
     return kw
 
 
@@ -78,11 +87,14 @@ def parse_env_kwargs(text: str | None) -> dict:
         return {}
     try:
         value = json.loads(text)
+    except RecursionError:
+        raise CLIError("--env-kwargs: expected a JSON object such as '{\"episode_s\": 1.0}', got one nested too "
+                       "deeply") from None
     except ValueError as e:
-        raise CLIError(f"--env-kwargs: expected a JSON object such as '{{\"episode_s\": 1.0}}', got {text!r} ({e})") \
-            from None
+        raise CLIError(f"--env-kwargs: expected a JSON object such as '{{\"episode_s\": 1.0}}', got {show(text)} "
+                       f"({e})") from None
     if not isinstance(value, dict):
-        raise CLIError(f"--env-kwargs: expected a JSON object such as '{{\"episode_s\": 1.0}}', got {text!r}")
+        raise CLIError(f"--env-kwargs: expected a JSON object such as '{{\"episode_s\": 1.0}}', got {show(text)}")
     return value
 
 
@@ -96,9 +108,10 @@ def probe_env(env_id: str, env_kwargs: dict, where: str | None = None):
     """
     try:
         return gym.make(env_id, **env_kwargs)
-    except (TypeError, ValueError, gym.error.Error) as e:
+    except (TypeError, ValueError, OverflowError, gym.error.Error) as e:
         msg = _GYM_SUFFIX.sub("", str(e))
-        raise CLIError(f"{where + ': ' if where else ''}env_kwargs {env_kwargs!r} do not fit {env_id}: {msg}") from None
+        raise CLIError(f"{where + ': ' if where else ''}env_kwargs {show(env_kwargs)} do not fit {env_id}: {msg}") \
+            from None
 
 
 def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_path: str | Path | None = None):

@@ -162,6 +162,9 @@ def benchmark_module():
 def run_eval_only(args) -> int:
     """Benchmark a saved model into a new directory under ``--out`` (tool "benchmark"); trains nothing."""
     model_path = Path(args.eval_only)
+    if model_path.is_dir():
+        raise CLIError(f"--eval-only: expected a model .zip, got a directory: {model_path} (its model: "
+                       f"{model_path / 'model.zip'})")
     if not model_path.is_file():
         raise CLIError(f"--eval-only: model file not found: {model_path}")
     files = companion_files(model_path)

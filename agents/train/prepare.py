@@ -17,6 +17,7 @@ import dataclasses
 import numpy as np
 
 from .. import config as cfg
+from ..checks import show
 from ..residual import make_base_controller
 from .common import DEFAULT_ALGO, CLIError, warn
 from .envs import (OVERRIDE_FLAGS, probe_env, cli_overrides, complete_env_kwargs, env_short_name, make_train_env,
@@ -51,8 +52,13 @@ def where(sources: dict, *keys: str) -> str:
 
 
 def check_name(name: str) -> str:
-    if not name or name in (".", "..") or "/" in name or "\\" in name or name.startswith("."):
-        raise CLIError(f"--name: expected a plain directory name (no '/', not starting with '.'), got {name!r}")
+    """``--name``: a plain directory name (no separator, not hidden, at most 200 bytes: with ``_2`` etc. it must
+    still fit the file system's 255)."""
+    if not name or name in (".", "..") or "/" in name or "\\" in name or name.startswith(".") or "\0" in name:
+        raise CLIError(f"--name: expected a plain directory name (no '/', not starting with '.'), got {show(name)}")
+    size = len(name.encode("utf-8", "surrogateescape"))
+    if size > 200:
+        raise CLIError(f"--name: expected a directory name of at most 200 bytes, got {size} bytes")
     return name
 
 

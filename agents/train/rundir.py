@@ -112,7 +112,7 @@ def check_run_dir(run_dir: Path, overwrite: bool = False) -> None:
     if manifest is None:
         return  # a run written before manifests: adopted by open_run (read_run has checked it is one)
     try:
-        OutputDir(run_dir, TOOL, overwrite=overwrite).check()
+        OutputDir(run_dir, TOOL, overwrite=overwrite, resume=True).check()
     except OutputDirError as e:
         raise CLIError(f"--resume: {e}") from None
 
@@ -124,7 +124,7 @@ def open_run(run_dir: Path, overwrite: bool = False):
     check_run_dir(run_dir, overwrite)
     if read_manifest(run_dir) is None:
         _adopt_legacy(run_dir)
-    with OutputDir(run_dir, TOOL, overwrite=overwrite) as od:
+    with OutputDir(run_dir, TOOL, overwrite=overwrite, resume=True) as od:
         yield od
 
 
@@ -293,7 +293,7 @@ def read_run(run_dir: Path) -> tuple[str, str, int, dict]:
         raise CLIError(f"{run_dir} is not a run directory of train.py (needs run.json and config.yml)")
     try:
         meta = json.loads(meta_path.read_text())
-        data = yaml.safe_load(conf_path.read_text())
+        data = cfg.load_yaml(conf_path)  # size-checked, as a --config file
         algo, env_id, seed = meta["algo"], meta["env_id"], int(meta.get("seed", 0))
         hp = data[env_id]
     except (json.JSONDecodeError, yaml.YAMLError, KeyError, TypeError, ValueError) as e:

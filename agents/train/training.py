@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from .. import config as cfg
+from ..checks import BadValue
 from ..policy import ObsNormalizer, TrainedPolicy, load_model, load_policy, run_dir_of
 from ..residual import ResidualPolicy, make_base_controller
 from .checkpoints import (FORMAT, Checkpoint, atomic_write, atomic_write_text, checkpoint_of_zip, clean_up,
@@ -221,7 +222,10 @@ def _resume(args) -> int:
     if ignored:
         warn(f"--resume takes the run's own settings; ignoring {', '.join(ignored)}")
     if args.timesteps:
-        hp["n_timesteps"] = int(args.timesteps)
+        try:  # the same check (and ceiling) as a new run's
+            hp["n_timesteps"] = cfg.CHECKS["n_timesteps"](int(args.timesteps), hp, algo)
+        except BadValue as e:
+            raise CLIError(f"--timesteps: n_timesteps: expected {e.expected}, got {args.timesteps}") from None
     conf = str(run_dir / "config.yml")
     s = RunSettings(algo, env_id, hp, {k: conf for k in hp}, seed, run_dir.name)
     check_run(s, args.eval_seeds)

@@ -18,6 +18,9 @@ import hyperloop_env  # noqa: F401  (registers the ids)
 from agents.train.checkpoints import names
 from hyperloop_env.utils.outdir import LOCK_NAME, MANIFEST_NAME, OutputDir, read_manifest
 
+#: every test here runs train.py in a child process
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -136,7 +139,7 @@ def test_kill_during_a_checkpoint_write_is_cleaned_up_and_resumed(tiny_run, tmp_
     run = _copy(tiny_run, tmp_path / "R")
     ck = run / "checkpoints"
     nm = names(300)
-    with OutputDir(run, "train") as od:
+    with OutputDir(run, "train", resume=True) as od:  # stands in for the running trainer
         for f in (nm["model"], nm["vecnormalize"]):
             od.claim(f"checkpoints/{f}")
     shutil.copy(ck / names(200)["model"], ck / nm["model"])

@@ -26,6 +26,9 @@ import hyperloop_env  # noqa: E402,F401  (registers the ids)
 from agents import sweep  # noqa: E402
 from hyperloop_env import benchmark  # noqa: E402
 
+#: every test here runs train.py processes or Ray
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[2]
 SHORT = {"episode_s": 0.5, "max_episode_steps": 100}
 SEEDS = ["--seeds", "0-1"]
@@ -113,6 +116,28 @@ def test_sweep_cli_errors(tmp_path, capsys):
         sweep.main(["--config", str(bad), "--out", str(tmp_path)])
     assert "gradient_stepz" in capsys.readouterr().err
     assert not list(tmp_path.glob("*/runs"))  # nothing started
+
+
+def test_sweep_flags_have_ceilings_and_say_the_device(tmp_path, capsys, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    t0 = time.monotonic()
+    for argv, needle in ((["--seeds", "0-1000000000000"], "expected at most 1000 training seeds"),
+                         (["--seeds", "1001"], "expected a count of at most 1000 training seeds"),
+                         (["--seeds", "5,-1"], "training seeds must be in [0, 1000000)"),
+                         (["--max-retries", "1000"], "expected an integer >= 0 and <= 100"),
+                         (["--threads", "100000"], "expected an integer >= 1 and <= 1024"),
+                         (["--num-cpus", str(10 * (os.cpu_count() or 1))], "--num-cpus: expected at most"),
+                         (["--name", "../up"], "--name: expected a plain directory name"),
+                         (["--device", "cuda"], "--device: 'cuda' asked for, but torch sees no CUDA GPU")):
+        with pytest.raises(SystemExit) as e:
+            sweep.main(["--algo", "sac", *argv, "--out", str(tmp_path)])
+        assert e.value.code == 2, argv
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err, (argv, err)
+    assert time.monotonic() - t0 < 60  # no list of a trillion seeds was built
+    assert not list(tmp_path.iterdir())  # nothing written
 
 
 # --------------------------------------------------------------------------- Ray sweep

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -152,7 +153,7 @@ def test_final_benchmark_states_the_seed_facts(tmp_path):
 
 def test_second_writer_fails_fast_naming_the_first(tiny_run, tmp_path):
     run = _copy(tiny_run, tmp_path / "R")
-    with OutputDir(run, "train", command="the first writer (test)"):
+    with OutputDir(run, "train", command="the first writer (test)", resume=True):  # the run, continued
         before = _snapshot(tmp_path)
         t0 = time.monotonic()
         r = _cli("--resume", run, "--timesteps", 300, "--no-benchmark")
@@ -172,7 +173,7 @@ BAD_VALUES = [
     ("sac", "tau", 0, "a number in (0, 1]"),
     ("sac", "learning_starts", -1, "an integer >= 0"),
     ("sac", "train_freq", [1, "epoch"], "'step' | 'episode'"),
-    ("sac", "gradient_steps", 0, "an integer >= 1 or -1"),
+    ("sac", "gradient_steps", 0, "an integer >= 1 and <= 10000 or -1"),
     ("sac", "ent_coef", "aut", "'auto'"),
     ("sac", "policy_kwargs", "dict(net_arch=[64, -1])", "net_arch: expected a list of layer sizes >= 1"),
     ("ppo", "n_steps", 0, "an integer >= 1"),
@@ -279,3 +280,117 @@ def test_help_shows_every_flag_in_groups():
     assert " ".join(HELP_TEXT.split()) in text
 
 
+
+
+# ------------------------------------------------------------------ issue 25: devices, booleans, ceilings, seeds
+
+
+def test_a_device_torch_cannot_use_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    import torch
+
+    from agents.train import main
+    from agents.train.cli import check_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    for device in ("cuda", "cuda:0"):
+        with pytest.raises(SystemExit) as e:
+            main(["--device", device, "--out", str(tmp_path / "runs"), "--no-progress"])
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        want = f"train.py: error: --device: {device!r} asked for, but torch sees no CUDA GPU here (available: cpu"
+        assert want in err, err
+    with pytest.raises(SystemExit):
+        main(["--device", "meta", "--out", str(tmp_path / "runs")])
+    assert "--device: expected auto, cpu, cuda, cuda:N or mps, got 'meta'" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
+    assert check_device("auto") == "cpu" and check_device("cpu") == "cpu"
+
+
+@pytest.mark.parametrize("key", ["n_timesteps", "n_envs", "learning_rate", "batch_size", "gamma", "eval_freq",
+                                 "eval_seeds", "benchmark_seeds", "checkpoint_freq", "residual_scale", "buffer_size",
+                                 "frame_stack", "noise_std", "tau", "learning_starts", "gradient_steps"])
+@pytest.mark.parametrize("value", [True, False])
+def test_booleans_are_not_numbers(key, value):
+    with pytest.raises(ValueError, match=rf"^user\.yml: {key}: expected .*, got {value}$"):
+        cfg.validate_hyperparams("sac", {key: value}, "user.yml")
+
+
+@pytest.mark.parametrize("algo,key,value,message", [
+    ("sac", "n_envs", 4097, "n_envs: expected an integer >= 1 and <= 4096, got 4097"),
+    ("sac", "n_timesteps", 10**11, "n_timesteps: expected an integer >= 1 and <= 10000000000, got 100000000000"),
+    ("sac", "buffer_size", "1e8", "buffer_size: expected an integer >= 1 and <= 10000000, got '1e8'"),
+    ("sac", "batch_size", 2**21, "batch_size: expected an integer >= 1 and <= 1000000, got 2097152"),
+    ("sac", "eval_seeds", 10**6, "eval_seeds: expected a count >= 1 and <= 10000"),
+    ("sac", "benchmark_seeds", [2**40], "benchmark_seeds: expected a count >= 1 and <= 10000"),
+    ("ppo", "n_steps", 10**6 + 1, "n_steps: expected an integer >= 1 and <= 1000000, got 1000001"),
+    ("sac", "env_kwargs", {"max_episode_steps": True},
+     "env_kwargs.max_episode_steps: expected an integer >= 1 and <= 10000000 (the time limit gym.make sets), got True"),
+    ("sac", "policy_kwargs", "dict(net_arch=[10**9])", "policy_kwargs: refused"),
+    ("sac", "policy_kwargs", "dict(net_arch=[1000000])",
+     "policy_kwargs: net_arch: expected a list of layer sizes >= 1 and <= 4096"),
+    ("sac", "policy_kwargs", "dict(n_critics=100000)", "policy_kwargs: n_critics: expected an integer >= 1 and <= 16"),
+])
+def test_sizes_have_ceilings(algo, key, value, message):
+    with pytest.raises(ValueError) as e:
+        cfg.validate_hyperparams(algo, {key: value}, "user.yml")
+    assert str(e.value).startswith(f"user.yml: {message}"), str(e.value)
+
+
+def test_eval_seeds_say_whether_a_number_is_a_count_or_a_seed():
+    import argparse
+
+    from agents.train.cli import parse_seeds
+
+    one = parse_seeds("1000000")
+    assert one == [1_000_000] and one.how == "one seed"
+    assert "--eval-seeds 1000000: read as the one seed 1000000" in one.describe()
+    three = parse_seeds("3")
+    assert three == [1_000_000, 1_000_001, 1_000_002] and "read as a count: 3 seeds" in three.describe()
+    for text, needle in (("10001", "a count of at most 10000 seeds"), ("0-4294967296", "at most 10000 seeds"),
+                         ("3,-2", "seeds in [0, 4294967295]"), ("4294967296", "a seed <= 4294967295"),
+                         ("true", "expected N")):
+        with pytest.raises(argparse.ArgumentTypeError, match=re.escape(needle)):
+            parse_seeds(text)
+
+
+def test_eval_seeds_one_seed_is_printed(tmp_path):
+    r = _ok("--timesteps", 60, "--config", _tiny(tmp_path / "t.yml", eval_freq=0), "--out", tmp_path / "runs",
+            "--eval-seeds", 1000000, "--scenarios", "roughness", "--name", "s")
+    assert "--eval-seeds 1000000: read as the one seed 1000000" in r.stdout
+
+
+def test_hostile_flags_and_files_are_one_line_errors(tmp_path, capsys):
+    from agents.train import main
+
+    (tmp_path / "adir").mkdir()
+    big = tmp_path / "big.yml"
+    big.write_text("a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 10)}]\n" for p, c in zip("abcdefg", "bcdefgh")))
+    for argv, needle in ((["--timesteps", "1e400"], "argument --timesteps: expected a positive integer, got '1e400'"),
+                         (["--timesteps", "2.5e0"], "argument --timesteps: expected a positive integer"),
+                         (["--timesteps", "1e11"], "--timesteps: n_timesteps: expected an integer >= 1 and <= "),
+                         (["--n-envs", "5000"], "--n-envs: n_envs: expected an integer >= 1 and <= 4096"),
+                         (["--threads", "100000"], "argument --threads: expected at most 1024 threads"),
+                         (["--config", str(tmp_path / "adir")], "expected a YAML config file, got a directory"),
+                         (["--config", "/dev/zero"], "got a special file"),
+                         (["--config", str(big)], "expected at most 100000 values"),
+                         (["--env-kwargs", "[" * 100_000], "--env-kwargs: expected a JSON object"),
+                         (["--env-kwargs", '{"max_episode_steps": true}'],
+                          "--env-kwargs: env_kwargs.max_episode_steps"),
+                         (["--name", "x" * 300], "--name: expected a directory name of at most 200 bytes"),
+                         (["--eval-seeds", "0-99999999999"], "argument --eval-seeds: expected at most 10000 seeds")):
+        with pytest.raises(SystemExit) as e:
+            main(["--algo", "sac", *argv, "--out", str(tmp_path / "runs"), "--no-progress"])
+        assert e.value.code == 2, argv
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err, (argv, err)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_env_kwargs_that_are_no_numbers_reach_the_envs_own_check(tmp_path):
+    from agents.train.envs import complete_env_kwargs
+
+    for bad in (float("nan"), float("inf"), "x", True, [1], -1.0, 1e308):
+        kw = complete_env_kwargs({"episode_s": bad})
+        assert "max_episode_steps" not in kw or bad == 1e308 and kw["max_episode_steps"] >= 1
+    assert complete_env_kwargs({"episode_s": 0.5}) == {"episode_s": 0.5, "max_episode_steps": 100}
