@@ -10,10 +10,11 @@ __all__ = ["positive_int", "bounded_int"]
 def positive_int(text: str) -> int:
     """An integer >= 1 (``1e6`` is read as 1000000); otherwise argparse's error naming the value."""
     try:
-        v = int(float(text)) if "e" in text.lower() else int(text)
-    except (ValueError, OverflowError):
+        f = float(text) if "e" in text.lower() else None
+        v = int(text) if f is None else int(f)
+    except (ValueError, OverflowError):  # not a number, or 1e400
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if v < 1:
+    if (f is not None and f != v) or v < 1:  # 2.5e0 is not an integer: refused, not truncated to 2
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return v
 
