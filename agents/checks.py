@@ -255,6 +255,22 @@ def _scenarios_check(v, hp, algo):
     return v
 
 
+def _eval_conditions_check(v, hp, algo):
+    """None, or a non-empty list of condition names of the suite ``benchmark_suite`` names (default: standard)."""
+    if v is None:
+        return None
+    from hyperloop_env.benchmark.suite import load_suite
+
+    suite = load_suite(hp.get("benchmark_suite") or "standard", check_envs=False)
+    names = [c.name for c in suite.conditions]
+    if not (isinstance(v, list) and v and all(isinstance(x, str) for x in v) and len(set(v)) == len(v)):
+        raise BadValue(f"null or a list of distinct condition names of the suite {suite.name!r}")
+    bad = [x for x in v if x not in names]
+    if bad:
+        raise BadValue(f"condition names of the suite {suite.name!r} ({', '.join(names)}); unknown: {', '.join(bad)}")
+    return list(v)
+
+
 def _noise_type_check(v, hp, algo):
     if v not in (None, "normal", "ornstein-uhlenbeck"):
         raise BadValue("null, 'normal' or 'ornstein-uhlenbeck'")
@@ -357,6 +373,7 @@ CHECKS = {
     "residual_penalty": _float_check(0.0),
     "residual_observe_base": _bool_check,
     "residual_paired_reward": _bool_check,
+    "paired_twin": _optional(_residual_base_check),
     "env_kwargs": _env_kwargs_check,
     "condition_weights": _condition_weights_check,  # before conditions: a mapping reads the suite's names
     "conditions": _conditions_check,
@@ -365,6 +382,7 @@ CHECKS = {
     "eval_freq": _int_check(0),
     "eval_seeds": _seeds_check,
     "eval_scenarios": _scenarios_check,
+    "eval_conditions": _eval_conditions_check,
     "checkpoint_freq": _int_check(0),
     "benchmark_seeds": _seeds_check,
     "benchmark_scenarios": _scenarios_check,

@@ -65,7 +65,7 @@ class _Group:
     twin = twin_base = _twin_obs = _twin_start = _twin_rew = None
     _steps = 0
 
-    def __init__(self, env_id, kwargs, group_size, residual, paired=False):
+    def __init__(self, env_id, kwargs, group_size, residual, paired=False, twin=None):
         from hyperloop_env.envs.sb3 import make_sb3_vec_env
 
         self.venv = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
@@ -75,8 +75,10 @@ class _Group:
             self.venv = VecResidualWrapper(self.venv, base=base, scale=scale, penalty=rest[0] if rest else 0.0,
                                            observe_base=bool(rest[1]) if len(rest) > 1 else False)
             if paired:
-                self.twin = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
-                self.twin_base = make_base_controller(base, self.twin)
+                twin = base
+        if twin is not None:
+            self.twin = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
+            self.twin_base = make_base_controller(twin, self.twin)
         self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
 
     def start(self, seed: int) -> np.ndarray:
@@ -133,6 +135,10 @@ class ConditionMixVecEnv(VecEnv):
         ``(base controller name, scale[, penalty[, observe_base]])`` to train a residual on that base, or None.
     weights
         Probabilities of the conditions (default: uniform).
+    twin
+        Without a residual: the name of a controller (e.g. ``"passive"``) whose twin pods give the control
+        variate ``paired`` gives a residual: each pod's reward is its own minus its twin's on the same
+        condition and seed (the twin does not depend on the agent, so the best policy is unchanged).
     paired
         With a residual: each pod's reward is its own minus that of a twin pod running the base controller
         alone on the same condition and seed (the same track, sensor noise and parameter draws). The twin does
@@ -148,9 +154,11 @@ class ConditionMixVecEnv(VecEnv):
     """
 
     paired = False  # (a mixture pickled before the pairing existed resumes unpaired)
+    twin = None
 
     def __init__(self, env_id: str, env_kwargs: dict, conditions: list[dict], n_envs: int, group_size: int = 8,
-                 seed: int = 0, residual: tuple | None = None, weights=None, paired: bool = False):
+                 seed: int = 0, residual: tuple | None = None, weights=None, paired: bool = False,
+                 twin: str | None = None):
         if group_size < 1 or n_envs % group_size:
             raise ValueError(f"n_envs ({n_envs}) must be a positive multiple of the group size ({group_size})")
         if not conditions:
@@ -162,7 +170,10 @@ class ConditionMixVecEnv(VecEnv):
         self.residual = residual
         if paired and residual is None:
             raise ValueError("paired: needs a residual (the twin pods run its base controller alone)")
+        if twin is not None and residual is not None:
+            raise ValueError("twin: for an agent without a residual (a residual's twin is its base: paired)")
         self.paired = bool(paired)
+        self.twin = twin
         w = np.ones(len(conditions)) if weights is None else np.asarray(weights, dtype=float)
         if w.shape != (len(conditions),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
             raise ValueError(f"weights must be {len(conditions)} non-negative numbers, not all 0; got {weights!r}")
@@ -194,7 +205,8 @@ class ConditionMixVecEnv(VecEnv):
     # ------------------------------------------------------------------ pool
     def _take(self, k: int) -> _Group:
         free = self._pool.setdefault(k, [])
-        return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual, self.paired)
+        return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual, self.paired,
+                                                  getattr(self, "twin", None))
 
     def _give(self, k: int, g: _Group) -> None:
         self._pool.setdefault(k, []).append(g)

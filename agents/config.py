@@ -83,6 +83,9 @@ TRAINING_KEYS: dict[str, Any] = {
     # same seed (agents.conditions.ConditionMixVecEnv, paired); the default file's true lapses when a config
     # turns the residual or the mixture off
     "residual_paired_reward": False,
+    # without a residual, on conditions: the reward is the pod's minus a twin pod's running this controller (e.g.
+    # "passive") on the same seed: a control variate that needs no base controller (agents.conditions, twin)
+    "paired_twin": None,
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
     "conditions": None,
@@ -93,6 +96,9 @@ TRAINING_KEYS: dict[str, Any] = {
     "eval_freq": 10_000,  # env steps between in-training evaluations (0 = off)
     "eval_seeds": 2,  # in-training evaluation: N seeds from 1_000_000, or a list (at most 10_000 seeds)
     "eval_scenarios": ["roughness"],
+    # in-training evaluation on these conditions of the benchmark suite instead (names; each over env_kwargs, on
+    # eval_seeds): every episode's Wk goes to curve.csv, from which the RL protocol draws its learning curves
+    "eval_conditions": None,
     "checkpoint_freq": 10_000,  # env steps between checkpoints (0 = off)
     "benchmark_seeds": 5,  # final benchmark: N seeds from 1_000_000, or a list (at most 10_000 seeds)
     "benchmark_suite": None,  # final benchmark on a suite instead ("standard"): the leaderboard in the run directory
@@ -335,6 +341,9 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
     if hp.get("residual_observe_base") and not hp.get("residual"):
         _fail(sources, "residual_observe_base", "residual_observe_base: needs residual: true (the base whose action "
                                                 "the agent would observe)")
+    if hp.get("paired_twin") is not None and (hp.get("residual") or not hp.get("conditions")):
+        _fail(sources, "paired_twin", "paired_twin: needs residual: false and conditions (a residual's twin runs its "
+                                      "base: residual_paired_reward)")
     if hp.get("residual_paired_reward") and not (hp.get("residual") and hp.get("conditions")):
         if isinstance(sources, dict) and sources.get("residual_paired_reward") == default_file_label(algo):
             # the default file's pairing is for its own residual mixture: a config that turns the residual or the

@@ -13,6 +13,6 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   python -m pip install -q --upgrade pip
   # CPU build of torch first: a plain `torch` requirement can pull a multi-GB CUDA build.
   python -m pip install -q "torch==2.13.0"
-  python -m pip install -q -e ".[test,distributed]"
+  python -m pip install -q -e ".[test,distributed,export,rl]"
   touch "$stamp"
 fi

@@ -99,11 +99,14 @@ def _callbacks():
     class EvalSummary(BaseCallback):
         """``hyperloop_env.benchmark.evaluate_summary`` every ``freq`` env steps, logged to TensorBoard."""
 
-        def __init__(self, freq, evaluate, env_id, hp, seeds, scenarios, csv_path, base_controller=None):
+        def __init__(self, freq, evaluate, env_id, hp, seeds, scenarios, csv_path, base_controller=None,
+                     curve=None):
             super().__init__()
             self.freq, self.evaluate, self.env_id, self.hp = int(freq), evaluate, env_id, hp
             self.seeds, self.scenarios, self.csv_path, self.base = list(seeds), list(scenarios), csv_path, \
                 base_controller
+            # [(condition name, env kwargs, scenario, base controller)] and curve.csv: per-condition episodes
+            self.curve, self.curve_path = curve, (csv_path.parent / CURVE_FILE if curve else None)
             self._next = None
 
         def _on_training_start(self):
@@ -115,8 +118,11 @@ def _callbacks():
             self._next = (self.num_timesteps // self.freq + 1) * self.freq
             t0 = time.perf_counter()
             try:
-                s = self.evaluate(live_policy(self.model, self.hp, self.base), self.env_id, self.hp["env_kwargs"],
-                                  self.scenarios, self.seeds)
+                if self.curve:
+                    s = self._evaluate_curve()
+                else:
+                    s = self.evaluate(live_policy(self.model, self.hp, self.base), self.env_id,
+                                      self.hp["env_kwargs"], self.scenarios, self.seeds)
             except Exception as e:  # noqa: BLE001 - an evaluation failure must not lose the training run
                 warn(f"in-training evaluation failed ({type(e).__name__}: {e}); evaluation turned off")
                 self._next = math.inf
@@ -136,6 +142,28 @@ def _callbacks():
                 print(f"eval @ {self.num_timesteps}: wk_rms {s['wk_rms_m_s2']:.3f} m/s^2, "
                       f"contacts {s['contacts']}, mean reward {s['mean_reward']:.1f}", flush=True)
             return True
+
+        def _evaluate_curve(self) -> dict:
+            """Every curve condition on the evaluation seeds: its episodes to curve.csv, their summary back."""
+            from hyperloop_env.metrics.evaluation import episode_metrics, rollout
+
+            rows, ms = [], []
+            stamp = datetime.datetime.now().isoformat(timespec="seconds")
+            for name, kwargs, scenario, base in self.curve:
+                policy = live_policy(self.model, self.hp, base)
+                for rec in rollout(policy, self.env_id, kwargs, scenario, self.seeds, name="eval"):
+                    m = episode_metrics(rec)
+                    ms.append(m)
+                    rows.append([self.num_timesteps, name, m.seed, m.wk_rms_m_s2, m.termination, stamp])
+            new = not self.curve_path.exists()
+            with open(self.curve_path, "a", newline="") as f:
+                w = csv.writer(f)
+                if new:
+                    w.writerow(CURVE_COLUMNS)
+                w.writerows(rows)
+            return {"wk_rms_m_s2": float(sum(m.wk_rms_m_s2 for m in ms) / len(ms)),
+                    "contacts": int(sum(m.contact for m in ms)),
+                    "mean_reward": float(sum(m.total_reward for m in ms) / len(ms))}
 
     class PinTorchThreads(BaseCallback):
         """Keeps torch at ``n`` CPU threads.
@@ -169,6 +197,36 @@ def _callbacks():
 
 
 EVAL_COLUMNS = ["num_timesteps", "wk_rms_m_s2", "contacts", "mean_reward", "wall_time"]
+#: with ``eval_conditions``: one row per in-training evaluation episode (the RL protocol's learning curves)
+CURVE_FILE = "curve.csv"
+CURVE_COLUMNS = ["num_timesteps", "condition", "seed", "wk_rms_m_s2", "termination", "wall_time"]
+
+
+def curve_conditions(env_id: str, hp: dict) -> list[tuple] | None:
+    """``eval_conditions`` resolved: ``[(name, env kwargs, scenario, residual base or None)]`` (None if unset).
+
+    Each named condition of the suite ``benchmark_suite`` (default standard) over the run's
+    ``env_kwargs``; a residual gets its base controller designed for that condition, as the
+    suite does.
+    """
+    names = hp.get("eval_conditions")
+    if not names:
+        return None
+    from hyperloop_env.benchmark.suite import load_suite
+
+    suite = load_suite(hp.get("benchmark_suite") or "standard", check_envs=False)
+    by_name = {c.name: c for c in suite.conditions}
+    out = []
+    for name in names:
+        kwargs = {**dict(hp["env_kwargs"]), **dict(by_name[name].env_kwargs)}
+        scenario = kwargs.pop("scenario", "roughness")
+        base = None
+        if hp["residual"]:
+            probe = probe_env(env_id, {**kwargs, "scenario": scenario})
+            base = make_base_controller(hp["residual_base"], probe)
+            probe.close()
+        out.append((name, kwargs, scenario, base))
+    return out
 
 #: the signals that stop training with a checkpoint (SIGTERM: what cluster schedulers send before a kill)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -332,7 +390,7 @@ def _chosen_checkpoint(target: Path, run_dir: Path, found) -> Checkpoint | None:
 def _supersede(od, found, steps: int) -> None:
     """Move what belongs to the lost part of the run (after ``steps``) aside, so it is neither mixed with the
     continued run nor lost: newer checkpoints into ``checkpoints/superseded-<time>/``, later rows of
-    ``evaluations.csv`` into ``evaluations_superseded.csv``."""
+    ``evaluations.csv`` (and ``curve.csv``) into ``evaluations_superseded.csv`` (``curve_superseded.csv``)."""
     run_dir = od.path
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     newer = [c for c in found.complete if c.steps > steps]
@@ -350,12 +408,17 @@ def _supersede(od, found, steps: int) -> None:
                     moved.append(f)
         print(f"moved the checkpoints after step {steps} ({', '.join(str(c.steps) for c in newer)}) to "
               f"{dest.relative_to(run_dir)}/: the continued run replaces that part of the run", flush=True)
-    path = run_dir / "evaluations.csv"
+    for file, columns in (("evaluations.csv", EVAL_COLUMNS), (CURVE_FILE, CURVE_COLUMNS)):
+        _supersede_rows(od, run_dir / file, columns, steps)
+
+
+def _supersede_rows(od, path: Path, columns: list[str], steps: int) -> None:
+    """Move the rows of ``path`` (first column: env steps) after ``steps`` to ``<stem>_superseded.csv``."""
     if not path.is_file():
         return
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
-    header, body = (rows[0], rows[1:]) if rows and rows[0] == EVAL_COLUMNS else (EVAL_COLUMNS, rows)
+    header, body = (rows[0], rows[1:]) if rows and rows[0] == columns else (columns, rows)
     keep, later = [], []
     for row in body:
         try:
@@ -364,7 +427,7 @@ def _supersede(od, found, steps: int) -> None:
             later.append(row)  # a line cut short by a kill
     if not later:
         return
-    aside = run_dir / "evaluations_superseded.csv"
+    aside = path.with_name(f"{path.stem}_superseded.csv")
     od.claim(aside.name)
     new = not aside.exists()
     with open(aside, "a", newline="") as f:
@@ -375,7 +438,7 @@ def _supersede(od, found, steps: int) -> None:
     buf = io.StringIO()
     csv.writer(buf).writerows([header, *keep])
     atomic_write_text(path, buf.getvalue())
-    print(f"moved {len(later)} evaluation(s) after step {steps} from evaluations.csv to {aside.name}", flush=True)
+    print(f"moved {len(later)} evaluation row(s) after step {steps} from {path.name} to {aside.name}", flush=True)
 
 
 # --------------------------------------------------------------------------- learn, save, benchmark
@@ -401,9 +464,12 @@ def _learn(od, model, venv, s: RunSettings, args, resumed: bool, restore_noise=N
                 base = make_base_controller(hp["residual_base"], probe)
                 probe.close()
             od.claim("evaluations.csv")
+            curve = curve_conditions(env_id, hp)
+            if curve:
+                od.claim(CURVE_FILE)
             callbacks.append(EvalSummary(hp["eval_freq"], bench.evaluate_summary, env_id, hp,
                                          cfg.seed_list(hp["eval_seeds"]), hp["eval_scenarios"],
-                                         run_dir / "evaluations.csv", base))
+                                         run_dir / "evaluations.csv", base, curve))
     callbacks.append(PinTorchThreads(args.threads))
 
     if remaining > 0:

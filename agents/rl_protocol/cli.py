@@ -1,0 +1,173 @@
+"""``python -m agents.rl_protocol``: train every method's runs (a resumable sweep), score them, write the tables.
+
+Stages (``--stage``, default all, in this order; each one resumes what it finds done):
+
+* ``train``: per method (:data:`agents.rl_protocol.methods.METHODS`) one sweep of ``--runs``
+  training runs (training seeds 0 .. runs-1) on ``--backend local|ray``, into
+  ``OUT/runs/<method>/`` (:mod:`agents.sweep`: complete runs are skipped, a failed one retried).
+* ``curves``: every run's in-training evaluations (``curve.csv``) as suite scores, IQM over runs
+  per env-step count with a bootstrap band: ``OUT/curves.csv`` and ``OUT/curves.png``.
+* ``suite``: the standard suite on every finished run, each method's runs one row
+  (``python -m hyperloop_env.benchmark --suite standard --model METHOD=GLOB``), into
+  ``OUT/suite/``, and the per-run score table ``OUT/scores.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from ..sweep.plan import count_at_least
+from .methods import CURVE_CONDITIONS, DEFAULT_METHODS, METHODS, method_dir, parse_methods
+
+STAGES = ("train", "curves", "suite")
+#: the most training runs per method
+MAX_RUNS = 100
+
+
+def _methods(text: str) -> list[str]:
+    try:
+        return parse_methods(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _stages(text: str) -> list[str]:
+    names = list(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
+    if text.strip() == "all":
+        return list(STAGES)
+    bad = [n for n in names if n not in STAGES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown stage(s) {', '.join(bad) or repr(text)}; choose from all, "
+                                         f"{', '.join(STAGES)}")
+    return [s for s in STAGES if s in names]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m agents.rl_protocol", allow_abbrev=False,
+                                description=__doc__.split("\n\n")[0].split(": ", 1)[1],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog="methods: " + "; ".join(f"{m.name}: {m.description}" for m in METHODS.values()))
+    p.add_argument("--out", default="results/rl_protocol", help="protocol directory (default results/rl_protocol)")
+    p.add_argument("--methods", type=_methods, default=list(DEFAULT_METHODS),
+                   help=f"comma-separated methods (default all: {', '.join(DEFAULT_METHODS)})")
+    p.add_argument("--runs", type=count_at_least(1, MAX_RUNS), default=5,
+                   help=f"training runs per method: training seeds 0 .. runs-1 (default 5, at most {MAX_RUNS})")
+    p.add_argument("--stage", type=_stages, default=list(STAGES), help="all (default) or some of: "
+                   + ", ".join(STAGES))
+    p.add_argument("--timesteps", default=None, help="env steps of every run (default: each method's config)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="the sweep's backend (default local)")
+    p.add_argument("--num-cpus", type=count_at_least(1), default=None,
+                   help="CPUs of the sweep's pool and of the suite's workers (default: all of this machine's)")
+    p.add_argument("--suite-seeds", default=None,
+                   help="seeds per suite condition (default the suite's 5)")
+    return p
+
+
+def _train(args, out: Path) -> int:
+    from ..sweep.cli import main as sweep_main
+
+    worst = 0
+    for name in args.methods:
+        m = METHODS[name]
+        argv = [*m.train_args(), "--seeds", f"0-{args.runs - 1}" if args.runs > 1 else "0",
+                "--backend", args.backend, "--out", str(out / "runs"), "--name", name, "--no-benchmark"]
+        if args.timesteps:
+            argv += ["--timesteps", str(args.timesteps)]
+        if args.num_cpus:
+            argv += ["--num-cpus", str(args.num_cpus)]
+        print(f"rl_protocol: training {name}: {' '.join(argv)}", flush=True)
+        rc = sweep_main(argv)
+        worst = max(worst, rc)
+        if rc == 130:
+            return rc
+    return worst
+
+
+def finished_runs(out: Path, name: str) -> list[Path]:
+    """A method's complete runs (their directories, in seed order)."""
+    from ..sweep.plan import DONE
+
+    runs = method_dir(out, name) / "runs"
+    if not runs.is_dir():
+        return []
+    found = [d for d in runs.iterdir() if (d / DONE).is_file() and (d / "model.zip").is_file()]
+    return sorted(found, key=lambda d: int(d.name.rsplit("seed", 1)[-1]) if d.name.rsplit("seed", 1)[-1].isdigit()
+                  else d.name)
+
+
+def _curves(args, out: Path) -> int:
+    from hyperloop_env.benchmark.suite import load_suite
+
+    from .curves import aggregate_curves, anchors, read_curve, run_curve, write_curves
+    from .figures import plot_curves
+
+    suite = load_suite("standard")
+    conditions = [suite.condition(n) for n in CURVE_CONDITIONS]
+    seeds = None
+    per_method: dict[str, dict] = {}
+    for name in args.methods:
+        per_run = {}
+        for d in finished_runs(out, name):
+            if (d / "curve.csv").is_file():
+                per_run[d.name] = read_curve(d / "curve.csv")
+        if per_run:
+            per_method[name] = per_run
+            if seeds is None:
+                first = next(iter(per_run.values()))
+                if first:
+                    seeds = sorted({m.seed for m in next(iter(first.values()))})
+    if not per_method or not seeds:
+        print("rl_protocol: no finished run has a curve.csv yet: no curves", file=sys.stderr)
+        return 1
+    anchor_eps = anchors(out, suite.env_id, conditions, seeds, suite.zero, suite.references)
+    rows = {}
+    for name, per_run in per_method.items():
+        curves = {r: run_curve(c, anchor_eps, conditions, suite.zero, suite.references) for r, c in per_run.items()}
+        rows[name] = aggregate_curves(curves)
+        print(f"rl_protocol: {name}: {len(curves)} run(s), {len(rows[name])} curve point(s)"
+              + (f", last IQM {rows[name][-1]['iqm']:.3f}" if rows[name] else ""), flush=True)
+    write_curves(out / "curves.csv", rows)
+    plot_curves(rows, out / "curves.png", conditions=[c.name for c in conditions], seeds=seeds)
+    return 0
+
+
+def _suite(args, out: Path) -> int:
+    from hyperloop_env.benchmark.cli import main as bench_main
+
+    models = []
+    for name in args.methods:
+        runs = finished_runs(out, name)
+        models += [f"{name}={d / 'model.zip'}" for d in runs]
+    if not models:
+        print("rl_protocol: no finished run yet: no suite", file=sys.stderr)
+        return 1
+    argv = ["--suite", "standard", "--out", str(out / "suite"), "--overwrite", "--backend", "local"]
+    for m in models:
+        argv += ["--model", m]
+    if args.suite_seeds:
+        argv += ["--seeds", str(args.suite_seeds)]
+    print(f"rl_protocol: the standard suite on {len(models)} run(s)", flush=True)
+    rc = bench_main(argv)
+    if rc:
+        return rc
+    from hyperloop_env.benchmark.leaderboard import write_run_scores
+
+    write_run_scores(out / "suite", out / "scores.csv")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.num_cpus and args.num_cpus > (os.cpu_count() or 1):
+        parser.error(f"--num-cpus: expected at most this machine's {os.cpu_count() or 1} CPUs, got {args.num_cpus}")
+    out = Path(args.out)
+    rc = 0
+    for stage in args.stage:
+        rc = max(rc, {"train": _train, "curves": _curves, "suite": _suite}[stage](args, out))
+        if rc == 130:
+            break
+    return rc

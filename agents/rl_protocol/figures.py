@@ -1,0 +1,46 @@
+"""The RL protocol's figures, drawn from the tables the protocol computed (never computing a score here)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from hyperloop_env.utils.plotting import pyplot
+
+__all__ = ["plot_curves"]
+
+
+def plot_curves(rows_by_method: dict[str, list[dict]], path: Path, conditions=(), seeds=()) -> None:
+    """Sample-efficiency curves: IQM score over runs against env steps, 95 % bootstrap band (rows of curves.csv)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), constrained_layout=True)
+    for method, rows in rows_by_method.items():
+        if not rows:
+            continue
+        x = [r["num_timesteps"] for r in rows]
+        y = [r["iqm"] for r in rows]
+        (line,) = ax.plot(x, y, marker="o", ms=3, label=f"{method} ({rows[-1]['runs']} runs)")
+        lo, hi = [r["iqm_low"] for r in rows], [r["iqm_high"] for r in rows]
+        ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+    ax.axhline(0.0, color="0.5", lw=0.8, ls=":")
+    ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
+    ax.text(ax.get_xlim()[0], 1.0, " best reference", va="bottom", fontsize=8, color="0.4")
+    ax.text(ax.get_xlim()[0], 0.0, " passive", va="bottom", fontsize=8, color="0.4")
+    ax.set_xscale("log")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("IQM score over runs (95 % CI)")
+    what = ", ".join(conditions)
+    ax.set_title(f"Learning curves on {what}\n({len(seeds)} in-training evaluation seeds each)", fontsize=9)
+    ax.set_ylim(bottom=max(-1.05, ax.get_ylim()[0]))
+    ax.legend(fontsize=8, loc="lower right")
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=150)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
