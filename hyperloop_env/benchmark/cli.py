@@ -63,7 +63,9 @@ def build_parser():
                    help="comma-separated controllers registered in hyperloop_env.plugins (the baselines: passive, "
                         "lead, lead_pd, skyhook, lqr (tuned), lqr_default, lqg, preview_lqr, mpc); '' for none")
     p.add_argument("--model", action="append", default=[], metavar="PATH.zip",
-                   help="a trained SB3 model to include (repeatable; NAME=PATH names the row)")
+                   help="a trained SB3 model to include (repeatable; NAME=PATH names the row). With --suite, the "
+                        "same NAME repeated, or NAME=GLOB (quoted, e.g. 'sac=runs/sac_*/model.zip'), is a set of "
+                        "training runs of one method: one row, aggregated over its runs (CIs over runs)")
     p.add_argument("--without-normalization", action="store_true",
                    help="the --model(s) were trained without VecNormalize: evaluate them although no "
                         "vecnormalize.pkl lies beside them (otherwise a missing file is an error)")
@@ -150,7 +152,8 @@ def main(argv=None) -> int:
         name, _, path = spec.rpartition("=")
         name = name or Path(path).stem
         if name in policies:
-            parser.error(f"two rows are named {name!r}: name the model with NAME=PATH")
+            parser.error(f"two rows are named {name!r}: name the model with NAME=PATH (several training runs of one "
+                         "method, the same NAME repeated or NAME=GLOB, are aggregated by --suite)")
         try:
             policies[name] = load_model_policy(path, args.env, env_kwargs, **model_opts)
         except (FileNotFoundError, ValueError, OSError) as e:
@@ -181,6 +184,58 @@ def main(argv=None) -> int:
     return 0
 
 
+_GLOB_CHARS = frozenset("*?[")
+
+
+def _natural_key(path: str):
+    """run2 before run10: digit runs compared as numbers."""
+    import re
+
+    return [(0, int(t), "") if t.isdigit() else (1, 0, t) for t in re.split(r"(\d+)", path)]
+
+
+def expand_model_args(specs) -> dict[str, list[str]]:
+    """``--model`` values of a suite run as ``{row: [model path of each run]}``.
+
+    ``NAME=PATH`` repeated with one NAME, or ``NAME=GLOB`` (``*``, ``?``, ``[``: its matches in natural
+    order, run2 before run10), gives the training runs of one method, in the order given. A bare ``PATH``
+    is one model named after its file stem. ValueError (naming the value) for a glob that matches nothing,
+    a NAME with ``#``, an empty NAME or PATH, or a bare PATH whose stem names another row (``runs/a/model.zip``
+    and ``runs/b/model.zip`` are both ``model``: give the NAME, and the same NAME makes them runs of one method).
+    """
+    import glob
+
+    out: dict[str, list[str]] = {}
+    bare: set = set()
+    for spec in specs:
+        name, eq, path = spec.rpartition("=")
+        if not path:
+            raise ValueError(f"--model {spec!r}: no path after '='")
+        if eq and not name:
+            raise ValueError(f"--model {spec!r}: an empty NAME before '='")
+        if not eq:
+            name = Path(path).stem
+            if name in out:
+                raise ValueError(f"two rows are named {name!r} (--model {spec}): name the model with NAME=PATH (the "
+                                 "same NAME repeated makes the models runs of one method)")
+            bare.add(name)
+        elif name in bare:
+            raise ValueError(f"two rows are named {name!r}: name the model with NAME=PATH")
+        if suite_mod.RUN_SEPARATOR in name:
+            raise ValueError(f"--model {spec!r}: {suite_mod.RUN_SEPARATOR!r} in a NAME is reserved for run labels")
+        if _GLOB_CHARS & set(path):
+            if not eq:
+                raise ValueError(f"--model {spec!r}: a glob needs a NAME (NAME=GLOB): its matches are the runs of "
+                                 "one method")
+            matches = sorted((m for m in glob.glob(path, recursive=True) if Path(m).is_file()), key=_natural_key)
+            if not matches:
+                raise ValueError(f"--model {name}={path}: the glob matches no file")
+            out.setdefault(name, []).extend(matches)
+        else:
+            out.setdefault(name, []).append(path)
+    return out
+
+
 def _check_backend_flags(parser, args) -> None:
     """--address and --workers only with the backends that use them (the benchmark's and the suite's)."""
     if args.address and args.backend != "ray":
@@ -208,28 +263,37 @@ def _main_suite(parser, args) -> int:
         rows = suite_mod.check_controllers(s, controllers)  # with the suite's zero and references
     except (suite_mod.SuiteError, KeyError, ValueError) as e:
         parser.error(str(e).strip("'\""))
-    models, facts = {}, {}
     model_opts = {"without_normalization": True} if args.without_normalization else {}
-    for spec in args.model:
-        name, _, path = spec.rpartition("=")
-        name = name or Path(path).stem
-        if name in models or name in rows:
-            parser.error(f"two rows are named {name!r} (the suite evaluates {', '.join(rows)}): name the model "
-                         "with NAME=PATH")
+    try:
+        models = expand_model_args(args.model)
+    except ValueError as e:
+        parser.error(str(e))
+    for name in models:
+        if name in rows:
+            parser.error(f"two rows are named {name!r}: the model's NAME collides with a controller row of the suite "
+                         f"(it evaluates {', '.join(rows)}); name the model with another NAME=PATH")
+    facts = {}
+    for name, paths in models.items():
+        facts[name] = []
+        for path in paths:
+            try:
+                facts[name].append(suite_mod.inspect_run(s, path, model_opts))  # one load: it fits, where trained
+            except (FileNotFoundError, ValueError, OSError) as e:
+                parser.error(f"cannot load model {path!r}: {e}")
         try:
-            facts[name] = suite_mod.inspect_model(s, path, model_opts)  # one load: it fits, and where it was trained
-        except (FileNotFoundError, ValueError, OSError) as e:
-            parser.error(f"cannot load model {path!r}: {e}")
-        models[name] = path
+            suite_mod.check_runs(name, facts[name])
+        except (ValueError, OSError) as e:
+            parser.error(str(e))
     try:
         OutputDir(args.out, "suite", overwrite=args.overwrite).check()
-        for name, path in models.items():
-            bad = {c: r for c, r in facts[name][1].items() if r}
-            if bad:
-                first = next(iter(bad.values()))
-                print(f"benchmark: warning: model {name} ({path}) is evaluated out of its training distribution in "
-                      f"{len(bad)} of {len(s.conditions)} conditions (e.g. {'; '.join(first)}); the leaderboard "
-                      "marks them", file=sys.stderr)
+        for name, runs in facts.items():
+            for run in runs:
+                bad = {c: r for c, r in run.out_of_distribution.items() if r}
+                if bad:
+                    first = next(iter(bad.values()))
+                    print(f"benchmark: warning: model {name} ({run.path}) is evaluated out of its training "
+                          f"distribution in {len(bad)} of {len(s.conditions)} conditions (e.g. {'; '.join(first)}); "
+                          "the leaderboard marks them", file=sys.stderr)
         board = suite_mod.run_suite(s, controllers, models, backend=args.backend, address=args.address,
                                     max_workers=args.workers, out_dir=args.out, overwrite=args.overwrite,
                                     progress=not args.no_progress, bootstrap_reps=args.bootstrap_reps,
@@ -239,6 +303,6 @@ def _main_suite(parser, args) -> int:
         return 2
     print("\n".join(board["finding"]))
     print(f"benchmark: suite {s.name}: {len(s.conditions)} conditions in {board['elapsed_s']:.0f} s; wrote "
-          f"{Path(args.out).resolve()}/leaderboard.md, leaderboard.json, report.md")
+          f"{Path(args.out).resolve()}/leaderboard.md, leaderboard.json, scores.csv, report.md")
     return 0
 

@@ -87,6 +87,23 @@ def load_model_policy(path: str | os.PathLike, env_id: str, env_kwargs: dict, **
     return plugins.load_model(p, env_id=env_id, env_kwargs=env_kwargs, **options)
 
 
+def run_record(model_path: str | os.PathLike) -> dict:
+    """The training run's record of a model (``run.json``: ``algo``, ``env_id``, ``seed``, ...), or ``{}``.
+
+    ``run.json`` lies in the run directory that agents/train writes: the model's folder, or the
+    folder above ``checkpoints/`` for a checkpoint (``agents.policy.run_dir_of``, which this layer
+    cannot import). A missing or unreadable file is ``{}``: the model is still evaluated, its
+    training seed unknown.
+    """
+    p = Path(model_path).resolve()
+    run_dir = p.parent.parent if p.parent.name == "checkpoints" else p.parent
+    try:
+        record = json.loads((run_dir / "run.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return record if isinstance(record, dict) else {}
+
+
 def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None = None, scenarios=("roughness",),
                   seeds=None, out_dir=None, reference: str | None = "passive", progress: bool = True,
                   curve=None, backend: str = "serial", address: str | None = None,

@@ -25,6 +25,17 @@ The file (``hyperloop_env/benchmark/suites/standard.yaml`` is the model for one)
         scenario: step_1mm
         seeds: [3900000, 3900001, 3900002, 3900003, 3900004]   # explicit seeds (as many as the others)
 
+**Training runs.** ``models`` maps a row to one model file or to a list of them, the training runs
+of one method (the CLI's ``--model NAME=PATH`` repeated, or ``NAME=GLOB``). Each run is evaluated
+on every condition under the label ``NAME#k`` (k: its index in the list) and the row aggregates
+them as rliable does (:func:`hyperloop_env.metrics.scores.aggregate_runs`): IQM, mean, median and
+optimality gap with CIs over runs, each run's own scores, the probability of improvement over
+every other row and performance profiles over runs. One model stays a single run (its row and
+label ``NAME``, its CIs over episodes, as before); so is a classical controller, deterministic
+given the seed. The runs of one row must be different files trained on the same env id, in the
+same observation mode, by the same algorithm (:func:`check_runs`); each run's record
+(``run.json``) gives its training seed.
+
 Everything is checked before any work: unknown keys, types, duplicate names or seeds,
 the same number of seeds in every condition (the stratified bootstrap resamples seeds
 within each condition), and every condition's env is built once (its own error, naming
@@ -49,11 +60,13 @@ from hyperloop_env.benchmark.engine import (
     map_pairs,
     observation_label,
     progress_bar,
+    run_record,
 )
 from hyperloop_env.metrics import scores
 from hyperloop_env.utils.outdir import OutputDir
 
-__all__ = ["Condition", "Suite", "SuiteError", "load_suite", "suite_names", "SUITES_DIR"]
+__all__ = ["Condition", "Suite", "SuiteError", "load_suite", "suite_names", "SUITES_DIR", "ModelRun", "inspect_run",
+           "inspect_model", "check_runs", "run_label", "run_suite", "RUN_SEPARATOR"]
 
 #: the suites shipped with the package (``--suite NAME``)
 SUITES_DIR = Path(__file__).with_name("suites")
@@ -322,8 +335,33 @@ def check_controllers(suite: Suite, names) -> list[str]:
     return out
 
 
-def inspect_model(suite: Suite, model_path: str, options: dict | None = None) -> tuple[str, dict]:
-    """(what the model observes, ``{condition: [out-of-distribution reasons]}``), from one load of the model.
+#: between a row's name and a run's index in the label of that run's episodes (``sac#3``); not allowed in a NAME
+RUN_SEPARATOR = "#"
+
+
+def run_label(row: str, k: int, n_runs: int) -> str:
+    """The controller label of run ``k`` of ``n_runs`` of ``row`` in the metrics: ``row`` itself for one run."""
+    return row if n_runs == 1 else f"{row}{RUN_SEPARATOR}{k}"
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelRun:
+    """One training run of a method: its model file and what its loader and its run record say of it."""
+
+    path: str
+    observes: str  # what it observes ("sensors", "state + 0.5 s preview")
+    out_of_distribution: dict  # {condition: [reasons]} ([] inside its training distribution)
+    env_id: str | None = None  # the env id it was trained on (run.json, else its training distribution record)
+    algo: str | None = None  # run.json's "algo"
+    training_seed: int | None = None  # run.json's "seed"
+    num_timesteps: int | None = None  # run.json's "num_timesteps"
+
+    def record(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def inspect_run(suite: Suite, model_path: str, options: dict | None = None) -> ModelRun:
+    """What one load of the model (and its run record) says: observation, out-of-distribution reasons, training facts.
 
     The reasons depend only on the model's training record and each condition's arguments
     (its loader's ``out_of_distribution``; empty lists if it has none), so one load serves all
@@ -338,7 +376,78 @@ def inspect_model(suite: Suite, model_path: str, options: dict | None = None) ->
     check = getattr(policy, "out_of_distribution", None)
     reasons = {c.name: list(check(suite.env_id, dict(c.env_kwargs))) if callable(check) else []
                for c in suite.conditions}
-    return observation_label(policy, {}), reasons
+    rec = run_record(model_path)
+    trained = dict(getattr(policy, "training_distribution", None) or {})
+    env_id = rec.get("env_id") or trained.get("retired_env_id") or trained.get("env_id")
+
+    def _int_or_none(v):
+        return v if isinstance(v, int) and not isinstance(v, bool) else None
+
+    return ModelRun(path=str(model_path), observes=observation_label(policy, {}), out_of_distribution=reasons,
+                    env_id=env_id if isinstance(env_id, str) else None,
+                    algo=rec.get("algo") if isinstance(rec.get("algo"), str) else None,
+                    training_seed=_int_or_none(rec.get("seed")), num_timesteps=_int_or_none(rec.get("num_timesteps")))
+
+
+def inspect_model(suite: Suite, model_path: str, options: dict | None = None) -> tuple[str, dict]:
+    """(what the model observes, ``{condition: [out-of-distribution reasons]}``): :func:`inspect_run`'s first two."""
+    r = inspect_run(suite, model_path, options)
+    return r.observes, r.out_of_distribution
+
+
+def _digest(path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_runs(row: str, runs) -> None:
+    """ValueError, naming the two runs, unless the :class:`ModelRun` s of ``row`` can be runs of one method.
+
+    Refused: a NAME holding :data:`RUN_SEPARATOR`; two paths to the same file, or two files with the same
+    bytes (a copy is not another training run: it would shrink the spread between runs); runs trained on
+    different env ids, in different observation modes or by different algorithms (where both records say).
+    """
+    runs = list(runs)
+    if RUN_SEPARATOR in row:
+        raise ValueError(f"model name {row!r}: {RUN_SEPARATOR!r} is reserved for run labels (NAME{RUN_SEPARATOR}k)")
+    if not runs:
+        raise ValueError(f"model {row!r}: no model files")
+    digests = {}
+    for k, r in enumerate(runs):
+        for q in runs[:k]:
+            if os.path.samefile(r.path, q.path):
+                raise ValueError(f"model {row!r}: {q.path} and {r.path} are the same file; each run is its own "
+                                 "training run")
+        d = _digest(r.path)
+        if d in digests:
+            raise ValueError(f"model {row!r}: {digests[d]} and {r.path} are the same model (identical bytes): a "
+                             "copy is not another training run")
+        digests[d] = r.path
+    first = runs[0]
+    for r in runs[1:]:
+        for what, on, a, b in (("on different env ids", "on", first.env_id, r.env_id),
+                               ("in different observation modes", "in", first.observes, r.observes),
+                               ("by different algorithms", "by", first.algo, r.algo)):
+            if a is not None and b is not None and a != b:
+                raise ValueError(f"model {row!r}: its runs were trained {what}: {first.path} {on} {a!r}, {r.path} "
+                                 f"{on} {b!r}; the runs of one NAME are one method (give each its own NAME)")
+
+
+def _runs_of(models: dict) -> dict[str, list[str]]:
+    """``{row: [path, ...]}`` from ``{row: path or [paths]}``."""
+    out = {}
+    for row, paths in models.items():
+        if isinstance(paths, (str, os.PathLike)):
+            paths = [paths]
+        out[row] = [str(p) for p in paths]
+        if not out[row]:
+            raise ValueError(f"model {row!r}: no model files")
+    return out
 
 
 def run_suite(suite: Suite, controllers, models: dict | None = None, backend: str = "serial",
@@ -348,18 +457,20 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
     """Every controller and model in every condition of ``suite``; scores, aggregates and the leaderboard.
 
     ``controllers``: baseline names (the suite's zero and references are added).
-    ``models``: ``{row name: path of a model zip}``, loaded per condition with that condition's
-    env arguments (in the worker on the parallel backends); ``model_facts``: their :func:`inspect_model`
-    results when the caller has them (else computed here). ``out_dir``: where the leaderboard
-    goes (checked before any work; see :mod:`hyperloop_env.utils.outdir`). Returns the leaderboard dict.
+    ``models``: ``{row name: path of a model zip, or a list of them}``; a list is the training runs of
+    one method (see the module's docstring), checked by :func:`check_runs`. Each model is loaded per
+    condition with that condition's env arguments (in the worker on the parallel backends);
+    ``model_facts``: ``{row: [ModelRun of each run]}`` (:func:`inspect_run`) when the caller has them
+    (else read here). ``out_dir``: where the leaderboard goes (checked before any work; see
+    :mod:`hyperloop_env.utils.outdir`). Returns the leaderboard dict.
     """
     import time
 
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     names = check_controllers(suite, controllers)
-    models = dict(models or {})
-    for row in models:
+    paths = _runs_of(dict(models or {}))
+    for row in paths:
         if row in names:
             raise ValueError(f"two rows are named {row!r}: name the model with NAME=PATH")
     od = None
@@ -368,15 +479,24 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
         od.check()
     opts = tuple(sorted(dict(model_options or {}).items()))
     given = dict(model_facts or {})  # what a caller already read of each model (the CLI, which warned with it)
-    facts = {row: given[row] if row in given else inspect_model(suite, path, dict(opts)) for row, path in models.items()}
-    labels = {row: f[0] for row, f in facts.items()}
-    ood = {row: f[1] for row, f in facts.items()}
+    facts: dict[str, list[ModelRun]] = {}
+    for row, ps in paths.items():
+        f = given.get(row)
+        if isinstance(f, ModelRun):
+            f = [f]
+        if f is None or len(f) != len(ps) or not all(isinstance(r, ModelRun) for r in f):
+            f = [inspect_run(suite, p, dict(opts)) for p in ps]
+        facts[row] = list(f)
+        check_runs(row, facts[row])
     rows: dict = {n: n for n in names}
-    rows.update({row: ModelSpec(str(Path(path).resolve()), opts) for row, path in models.items()})
+    runs: dict[str, list[str]] = {n: [n] for n in names}
+    for row, ps in paths.items():
+        runs[row] = [run_label(row, k, len(ps)) for k in range(len(ps))]
+        rows.update({label: ModelSpec(str(Path(p).resolve()), opts) for label, p in zip(runs[row], ps)})
     args, order = [], []
     for c in suite.conditions:
-        for row, pol in rows.items():
-            args.append((pol, row, suite.env_id, c.rollout_kwargs(), c.scenario, list(c.seeds), None))
+        for label, pol in rows.items():
+            args.append((pol, label, suite.env_id, c.rollout_kwargs(), c.scenario, list(c.seeds), None))
             order.append(c.name)
     with contextlib.ExitStack() as stack:
         if od is not None and not isinstance(out_dir, OutputDir):
@@ -396,10 +516,23 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
             metrics.extend(ms)
             records.extend(recs)
         table = scores.score_table(metrics, [c.name for c in suite.conditions], suite.zero, suite.references)
-        agg = scores.aggregate(table, reps=bootstrap_reps)
-        prof = scores.performance_profiles(table, reps=min(bootstrap_reps, 1000))
-        board = leaderboard.build(suite, table, agg, prof, metrics, ood=ood, elapsed_s=elapsed, backend=backend,
-                                  models={row: str(path) for row, path in models.items()}, model_labels=labels)
+        single = {row: labels[0] for row, labels in runs.items() if len(labels) == 1}
+        several = {row: labels for row, labels in runs.items() if len(labels) > 1}
+        # the one-run rows as before (CIs over episodes); each row's bootstrap is its own, so leaving the runs'
+        # labels out changes none of their numbers
+        alone = dict(table, scores={k: v for k, v in table["scores"].items() if k in single.values()})
+        agg = scores.aggregate(alone, reps=bootstrap_reps)
+        prof = scores.performance_profiles(alone, reps=min(bootstrap_reps, 1000))
+        run_stats = {
+            "runs": runs,
+            "models": {row: [r.record() for r in fs] for row, fs in facts.items()},
+            "aggregates": scores.aggregate_runs(table, several, reps=bootstrap_reps),
+            "profiles": scores.run_profiles(table, several, reps=min(bootstrap_reps, 1000)),
+            "per_run": scores.per_run_aggregates(table, {row: runs[row] for row in paths}),
+            "improvement": scores.improvement_probabilities(table, runs, list(several), reps=bootstrap_reps),
+        }
+        board = leaderboard.build(suite, table, agg, prof, metrics, elapsed_s=elapsed, backend=backend,
+                                  runs=run_stats)
         if od is not None:
             od.stage(lambda d: leaderboard.write(d, board, metrics, records))
     return board

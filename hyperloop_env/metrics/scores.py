@@ -30,6 +30,19 @@ Aggregates follow Agarwal et al., *Deep RL at the edge of the statistical precip
 resampled within each condition), the mean, the median of the per-condition mean scores
 (rliable's ``aggregate_median``), the optimality gap (mean shortfall below 1), and the
 performance profile (the fraction of episodes scoring above each threshold τ).
+
+**Training runs.** A method evaluated as several training runs (``runs``: ``{method: [the
+table's controller label of each run]}``) is aggregated as rliable does for runs: each run's
+scores form one row of a runs x tasks matrix whose tasks are the (condition, seed) pairs
+(:func:`run_matrices`), and the stratified bootstrap resamples the runs within each task
+(:func:`aggregate_runs`, :func:`run_profiles`): its intervals say how the aggregate would
+move with other training runs on the same evaluation episodes. The point estimates are the
+same functions of the same scores as a single run's (IQM, mean and optimality gap over all
+scores, median over the per-condition means), so one run gives the single-run row's numbers.
+:func:`per_run_aggregates` gives each run's own point estimates (the spread between runs), and
+:func:`improvement_probabilities` rliable's probability of improvement of a method over each
+other row, P(X > Y) averaged over the tasks, with its bootstrap CI over both rows' runs. A
+classical controller (deterministic given the seed) is one run.
 """
 
 from __future__ import annotations
@@ -38,7 +51,9 @@ import math
 
 import numpy as np
 
-__all__ = ["FAILURE_SCORE", "MIN_SPAN", "score_table", "aggregate", "performance_profiles", "AGGREGATES"]
+__all__ = ["FAILURE_SCORE", "MIN_SPAN", "score_table", "aggregate", "performance_profiles", "AGGREGATES",
+           "score_matrices", "condition_means", "run_matrices", "aggregate_runs", "per_run_aggregates", "spread",
+           "run_profiles", "probability_of_improvement", "improvement_probabilities"]
 
 #: the score of an episode that ended early, and the floor of every score
 FAILURE_SCORE = -1.0
@@ -207,3 +222,148 @@ def condition_means(table: dict) -> dict:
     """Mean score per controller and condition (``None`` where unscored)."""
     return {ctrl: {c: (float(np.mean(v)) if v else None) for c, v in per.items()}
             for ctrl, per in table["scores"].items()}
+
+
+# --------------------------------------------------------------------------- training runs
+
+
+def run_matrices(table: dict, runs: dict) -> tuple[dict[str, np.ndarray], list[str], int]:
+    """``{method: (n_runs, n_conditions x n_seeds)}``, the scored conditions and the seeds per condition.
+
+    ``runs``: ``{method: [the table's controller label of each run]}`` (a classical controller:
+    ``{name: [name]}``). Row ``k`` of a method's matrix is its run ``k``; the columns are the
+    tasks, the (condition, seed) pairs, condition by condition and the seeds in order within
+    each (rliable's runs x tasks layout, one task per evaluation episode). A method some run of
+    which lacks a scored condition is left out, as :func:`score_matrices` leaves out a controller.
+    """
+    per_label, scored = score_matrices(table)
+    if not scored:
+        return {}, scored, 0
+    mats, n_seeds = {}, 0
+    for method, labels in runs.items():
+        if not labels:
+            raise ValueError(f"{method}: no runs")
+        if not all(label in per_label for label in labels):
+            continue
+        # (seeds, conditions) of each run -> its scores condition by condition, seeds in order within each
+        rows = [per_label[label].T.reshape(-1) for label in labels]
+        n_seeds = per_label[labels[0]].shape[0]
+        if {len(r) for r in rows} != {len(rows[0])}:
+            raise ValueError(f"{method}: its runs have different numbers of scored episodes")
+        mats[method] = np.array(rows, dtype=float)
+    return mats, scored, n_seeds
+
+
+def _aggregate_runs_fn(n_conditions: int, n_seeds: int):
+    """:data:`AGGREGATES` of a runs x (condition, seed) matrix, defined as for one run (rliable's metrics).
+
+    IQM, mean and optimality gap are over every score whatever the layout; the median is hand-written
+    because rliable's ``aggregate_median`` takes the median over the matrix's tasks, which here are
+    episodes: the median of the per-condition means (over runs and seeds) keeps one run's definition.
+    """
+    from rliable import metrics
+
+    def fn(x):
+        per_condition = x.reshape(x.shape[0], n_conditions, n_seeds).mean(axis=(0, 2))
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x), float(np.median(per_condition)),
+                         metrics.aggregate_optimality_gap(x, 1.0)])
+
+    return fn
+
+
+def aggregate_runs(table: dict, runs: dict, reps: int = 2000, seed: int = 0, confidence: float = 0.95) -> dict:
+    """:data:`AGGREGATES` of each method over its runs, with stratified-bootstrap CIs over runs (rliable).
+
+    The bootstrap resamples the runs within each (condition, seed) task (rliable's
+    ``StratifiedBootstrap`` on the :func:`run_matrices` layout); ``seed`` as in :func:`aggregate`
+    (each method from that seed on its own). Returns ``{method: {metric: {"value", "low", "high"}}}``;
+    with one run the interval is the point (nothing to resample: use :func:`aggregate` for a CI
+    over episodes).
+    """
+    from rliable import library as rly
+
+    mats, scored, n_seeds = run_matrices(table, runs)
+    out = {}
+    for method, mat in mats.items():
+        with _seeded(seed):
+            points, cis = rly.get_interval_estimates({method: mat}, _aggregate_runs_fn(len(scored), n_seeds),
+                                                     reps=reps, confidence_interval_size=confidence)
+        out[method] = {name: {"value": float(points[method][i]), "low": float(cis[method][0, i]),
+                              "high": float(cis[method][1, i])} for i, name in enumerate(AGGREGATES)}
+    return out
+
+
+def per_run_aggregates(table: dict, runs: dict) -> dict:
+    """``{method: [{metric: value} of each run]}``: each run's own point estimates (as :func:`aggregate`'s values)."""
+    mats, _ = score_matrices(table)
+    fn = _aggregate_fn()
+    out = {}
+    for method, labels in runs.items():
+        if all(label in mats for label in labels):
+            out[method] = [dict(zip(AGGREGATES, (float(v) for v in fn(mats[label])))) for label in labels]
+    return out
+
+
+def spread(values) -> dict:
+    """``{"min", "q25", "median", "q75", "max"}`` of ``values`` (the spread of a per-run figure over the runs)."""
+    v = np.asarray(list(values), dtype=float)
+    q = np.percentile(v, [0, 25, 50, 75, 100])
+    return dict(zip(("min", "q25", "median", "q75", "max"), (float(x) for x in q)))
+
+
+def run_profiles(table: dict, runs: dict, taus=PROFILE_TAUS, reps: int = 1000, seed: int = 0) -> dict:
+    """Performance profiles over runs: the fraction of all runs' episodes scoring above each τ, with
+    CIs from the stratified bootstrap over runs (rliable), and each run's own profile (``"runs"``)."""
+    from rliable import library as rly
+
+    mats, _, _ = run_matrices(table, runs)
+    taus = np.asarray(taus, dtype=float)
+    profiles = {}
+    for m, mat in mats.items():
+        with _seeded(seed):
+            dist, dist_ci = rly.create_performance_profile({m: mat}, taus, reps=reps)
+        profiles[m] = {"fraction": [float(v) for v in dist[m]], "low": [float(v) for v in dist_ci[m][0]],
+                       "high": [float(v) for v in dist_ci[m][1]],
+                       "runs": [[float(np.mean(r > t)) for t in taus] for r in mat]}
+    return {"taus": [float(t) for t in taus], "profiles": profiles}
+
+
+def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable's ``metrics.probability_of_improvement``: P(X > Y) per task (ties count a half), averaged over tasks.
+
+    ``scores_x`` (runs of X x tasks) and ``scores_y`` (runs of Y x the same tasks). The same number as
+    rliable's (tests/benchmark/test_runs.py compares them), computed on all run pairs at once: rliable calls
+    ``scipy.stats.mannwhitneyu`` once per task, ~0.1 ms each, which over 95 tasks x 2,000 bootstrap
+    resamples x a dozen rows is minutes; here it is a broadcast comparison.
+    """
+    x, y = np.asarray(scores_x, dtype=float), np.asarray(scores_y, dtype=float)
+    if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1]:
+        raise ValueError(f"expected (runs x tasks) matrices with the same tasks, got {x.shape} and {y.shape}")
+    gt = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
+    eq = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
+    return float(np.mean(gt + 0.5 * eq))
+
+
+def improvement_probabilities(table: dict, runs: dict, methods, reps: int = 2000, seed: int = 0,
+                              confidence: float = 0.95) -> dict:
+    """``{x: {y: {"value", "low", "high"}}}``: P(x > y) of each method ``x`` in ``methods`` over every other row ``y``
+    of ``runs``, on the (condition, seed) tasks, with the stratified bootstrap CI over both rows' runs (rliable's
+    ``get_interval_estimates`` on the pair, :func:`probability_of_improvement`). Each pair from ``seed`` on its own."""
+    from rliable import library as rly
+
+    mats, _, _ = run_matrices(table, runs)
+    out = {}
+    for x in methods:
+        if x not in mats:
+            continue
+        out[x] = {}
+        for y, my in mats.items():
+            if y == x:
+                continue
+            with _seeded(seed):
+                points, cis = rly.get_interval_estimates({"pair": (mats[x], my)},
+                                                         lambda a, b: np.array([probability_of_improvement(a, b)]),
+                                                         reps=reps, confidence_interval_size=confidence)
+            out[x][y] = {"value": float(points["pair"][0]), "low": float(cis["pair"][0, 0]),
+                         "high": float(cis["pair"][1, 0])}
+    return out
