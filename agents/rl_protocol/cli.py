@@ -4,7 +4,9 @@ Stages (``--stage``, default all, in this order; each one resumes what it finds 
 
 * ``train``: per method (:data:`agents.rl_protocol.methods.METHODS`) one sweep of ``--runs``
   training runs (training seeds 0 .. runs-1) on ``--backend local|ray``, into
-  ``OUT/runs/<method>/`` (:mod:`agents.sweep`: complete runs are skipped, a failed one retried).
+  ``WORK/runs/<method>/`` (:mod:`agents.sweep`: complete runs are skipped, a failed one retried),
+  then every finished run's record (model, normalisation, config, run.json, curve.csv) is copied
+  to ``OUT/runs/<method>/<run>/``: what the later stages read, and what the repository keeps.
 * ``curves``: every run's in-training evaluations (``curve.csv``) as suite scores, IQM over runs
   per env-step count with a bootstrap band: ``OUT/curves.csv`` and ``OUT/curves.png``.
 * ``suite``: the standard suite on every finished run, each method's runs one row
@@ -50,7 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
                                 description=__doc__.split("\n\n")[0].split(": ", 1)[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 epilog="methods: " + "; ".join(f"{m.name}: {m.description}" for m in METHODS.values()))
-    p.add_argument("--out", default="results/rl_protocol", help="protocol directory (default results/rl_protocol)")
+    p.add_argument("--out", default="results/rl_protocol",
+                   help="the published results: run records, curves, suite, scores.csv (default results/rl_protocol)")
+    p.add_argument("--work", default="runs/rl_protocol",
+                   help="the training sweeps with their checkpoints and logs (default runs/rl_protocol)")
     p.add_argument("--methods", type=_methods, default=list(DEFAULT_METHODS),
                    help=f"comma-separated methods (default all: {', '.join(DEFAULT_METHODS)})")
     p.add_argument("--runs", type=count_at_least(1, MAX_RUNS), default=5,
@@ -61,19 +66,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="the sweep's backend (default local)")
     p.add_argument("--num-cpus", type=count_at_least(1), default=None,
                    help="CPUs of the sweep's pool and of the suite's workers (default: all of this machine's)")
-    p.add_argument("--suite-seeds", default=None,
-                   help="seeds per suite condition (default the suite's 5)")
+    p.add_argument("--suite-seeds", type=count_at_least(1, 5), default=None,
+                   help="the first N seeds of each suite condition (default the suite's 5; fewer: a quicker check)")
+    p.add_argument("--conditions", default=None,
+                   help="suite conditions, comma-separated (default all 19; fewer: a quicker check)")
     return p
+
+
+#: the files of a finished run that are published (small: ~0.2 MB a run)
+RECORD_FILES = ("model.zip", "vecnormalize.pkl", "config.yml", "run.json", "curve.csv", "evaluations.csv")
+
+
+def _publish(work: Path, out: Path, name: str) -> int:
+    """Copy the finished runs of ``name`` from the sweep to ``out/runs/<name>/<run>/`` (new or changed files only,
+    each atomically; nothing else there is touched). Returns the number of runs published."""
+    from hyperloop_env.utils.io import atomic_write_bytes
+
+    n = 0
+    for d in finished_runs(work / "runs" / name / "runs"):
+        dest = out / "runs" / name / d.name
+        dest.mkdir(parents=True, exist_ok=True)
+        for f in RECORD_FILES:
+            src = d / f
+            if src.is_file() and (not (dest / f).is_file() or (dest / f).read_bytes() != src.read_bytes()):
+                atomic_write_bytes(dest / f, src.read_bytes())
+        n += 1
+    return n
 
 
 def _train(args, out: Path) -> int:
     from ..sweep.cli import main as sweep_main
 
+    work = Path(args.work)
+
     worst = 0
     for name in args.methods:
         m = METHODS[name]
         argv = [*m.train_args(), "--seeds", f"0-{args.runs - 1}" if args.runs > 1 else "0",
-                "--backend", args.backend, "--out", str(out / "runs"), "--name", name, "--no-benchmark"]
+                "--backend", args.backend, "--out", str(work / "runs"), "--name", name, "--no-benchmark"]
         if args.timesteps:
             argv += ["--timesteps", str(args.timesteps)]
         if args.num_cpus:
@@ -81,19 +111,21 @@ def _train(args, out: Path) -> int:
         print(f"rl_protocol: training {name}: {' '.join(argv)}", flush=True)
         rc = sweep_main(argv)
         worst = max(worst, rc)
+        print(f"rl_protocol: {name}: {_publish(work, out, name)} finished run(s) in {out / 'runs' / name}", flush=True)
         if rc == 130:
             return rc
     return worst
 
 
-def finished_runs(out: Path, name: str) -> list[Path]:
-    """A method's complete runs (their directories, in seed order)."""
+def finished_runs(runs: Path, published: bool = False) -> list[Path]:
+    """The complete runs under ``runs`` (a sweep's ``runs/``, or with ``published`` a method's directory in
+    ``OUT/runs``), in training-seed order."""
     from ..sweep.plan import DONE
 
-    runs = method_dir(out, name) / "runs"
     if not runs.is_dir():
         return []
-    found = [d for d in runs.iterdir() if (d / DONE).is_file() and (d / "model.zip").is_file()]
+    found = [d for d in runs.iterdir() if (published or (d / DONE).is_file()) and (d / "model.zip").is_file()
+             and (d / "run.json").is_file()]
     return sorted(found, key=lambda d: int(d.name.rsplit("seed", 1)[-1]) if d.name.rsplit("seed", 1)[-1].isdigit()
                   else d.name)
 
@@ -110,7 +142,7 @@ def _curves(args, out: Path) -> int:
     per_method: dict[str, dict] = {}
     for name in args.methods:
         per_run = {}
-        for d in finished_runs(out, name):
+        for d in finished_runs(method_dir(out, name), published=True):
             if (d / "curve.csv").is_file():
                 per_run[d.name] = read_curve(d / "curve.csv")
         if per_run:
@@ -139,7 +171,7 @@ def _suite(args, out: Path) -> int:
 
     models = []
     for name in args.methods:
-        runs = finished_runs(out, name)
+        runs = finished_runs(method_dir(out, name), published=True)
         models += [f"{name}={d / 'model.zip'}" for d in runs]
     if not models:
         print("rl_protocol: no finished run yet: no suite", file=sys.stderr)
@@ -148,14 +180,20 @@ def _suite(args, out: Path) -> int:
     for m in models:
         argv += ["--model", m]
     if args.suite_seeds:
-        argv += ["--seeds", str(args.suite_seeds)]
+        argv += ["--seeds-per-condition", str(args.suite_seeds)]
+    if args.conditions:
+        argv += ["--conditions", args.conditions]
+    if args.num_cpus:
+        argv += ["--workers", str(args.num_cpus)]
     print(f"rl_protocol: the standard suite on {len(models)} run(s)", flush=True)
     rc = bench_main(argv)
     if rc:
         return rc
-    from hyperloop_env.benchmark.leaderboard import write_run_scores
+    from hyperloop_env.benchmark.leaderboard import write_scores_csv
 
-    write_run_scores(out / "suite", out / "scores.csv")
+    # the protocol's own copy beside the curves: one row per (method, run, condition, evaluation seed)
+    write_scores_csv(out / "suite" / "leaderboard.json", out / "scores.csv", overwrite=True)
+    print(f"rl_protocol: wrote {out / 'scores.csv'}", flush=True)
     return 0
 
 

@@ -63,5 +63,5 @@ def parse_methods(text: str) -> list[str]:
 
 
 def method_dir(out: Path, name: str) -> Path:
-    """The sweep directory of a method's runs under the protocol directory ``out``."""
+    """The published runs of a method under the protocol's results directory ``out``."""
     return Path(out) / "runs" / name
