@@ -33,7 +33,7 @@ from .distribution import RETIRED_IDS
 from .residual import ResidualPolicy, make_base_controller
 
 __all__ = ["ObsNormalizer", "TrainedPolicy", "load_policy", "load_model", "detect_algo", "companion_files",
-           "run_dir_of", "training_distribution_of", "RETIRED_IDS"]
+           "run_dir_of", "run_config", "training_distribution_of", "RETIRED_IDS"]
 
 _CHECKPOINT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
 
@@ -259,6 +259,12 @@ def _read_run_config(model_path):
             elif len(data) == 1 and isinstance(next(iter(data.values())), dict):
                 env_id, hp = next(iter(data.items()))
     return algo, env_id, hp
+
+
+def run_config(model_path: str | Path) -> tuple:
+    """``(algo, env_id, hyperparameters)`` of the run that saved ``model_path``, from its ``run.json`` /
+    ``config.yml`` (Nones where they are missing or unreadable), as :func:`load_policy` reads them."""
+    return _read_run_config(model_path)
 
 
 def training_distribution_of(model_path: str | Path) -> dict:

@@ -28,6 +28,7 @@ __all__ = [
     "Controller",
     "PassiveController",
     "LinearController",
+    "DiscreteRealisation",
     "DEFAULT_LEAK_RAD_S",
     "find_core",
     "measurement_matrix",
@@ -156,6 +157,65 @@ def env_spec(env) -> EnvSpec:
 
 
 # ---------------------------------------------------------------------------
+# A controller's discrete-time realisation (for export and linear analysis)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DiscreteRealisation:
+    """A controller as a discrete-time linear system with a saturated output, the same for every corner.
+
+    Per env and corner ``c``, at each control step (every ``control_dt_s``)::
+
+        m        = S · obs[block_indices[c]]        the measurements (S: measurement_matrix)
+        x        = X0 · m    at an episode's first observation (X0: ``initial``), else the carried state
+        u        = C x + D m                         the action before clipping [action units, −1 … 1]
+        action   = clip(u, −1, 1)
+        x_next   = A x + B m + F · action            (F ≠ 0 where the clipped action is fed back)
+
+    The env's action is the corners' actions one after the other (``[F_cmd/F_max, u_d/F_d]``
+    per corner). Where :meth:`Controller.discrete_realisation` returns one, it reproduces the
+    controller's ``predict`` exactly (up to float rounding); ``exact`` is False where it is the
+    linear part of a controller with a further nonlinearity (``lqg`` with the physical damper's
+    projection, see :class:`baselines.lqg.LQGController`).
+
+    :meth:`linear_system` drops the clip (small signals): the LTI filter from the observation
+    block to the action, for frequency responses and margins.
+    """
+
+    A: np.ndarray
+    """(n_x, n_x)"""
+    B: np.ndarray
+    """(n_x, n_m)"""
+    C: np.ndarray
+    """(2, n_x) [action units]"""
+    D: np.ndarray
+    """(2, n_m) [action units]"""
+    F: np.ndarray
+    """(n_x, 2): how the clipped action enters the next state"""
+    initial: np.ndarray
+    """(n_x, n_m): the state at an episode's start from its first measurement (zeros: the filter at rest)"""
+    measurement_matrix: np.ndarray
+    """(n_m, n_b): S, from a corner's observation block to the measurements"""
+    block_indices: np.ndarray
+    """(n_corners, n_b): the observation indices of each corner's block"""
+    control_dt_s: float
+    measurement_names: tuple = ()
+    exact: bool = True
+
+    @property
+    def n_states(self) -> int:
+        return int(self.A.shape[0])
+
+    def linear_system(self) -> control.StateSpace:
+        """One corner without the clip: a discrete ``control.StateSpace`` from the observation block
+        (``block_indices`` order) to the action [action units] at ``control_dt_s``."""
+        S = self.measurement_matrix
+        A = self.A + self.F @ self.C
+        B = (self.B + self.F @ self.D) @ S
+        return control.ss(A, B, self.C, self.D @ S, self.control_dt_s)
+
+
+# ---------------------------------------------------------------------------
 # Controllers
 
 
@@ -209,6 +269,10 @@ class Controller:
     def __call__(self, observation):
         return self.predict(observation)[0]
 
+    def discrete_realisation(self) -> DiscreteRealisation:
+        """This controller as a :class:`DiscreteRealisation` (ValueError for those that have none)."""
+        raise ValueError(f"{self.name}: has no discrete-time linear realisation")
+
     # -- helpers -----------------------------------------------------------
     def _check_observation(self, observation):
         try:
@@ -259,6 +323,13 @@ class PassiveController(Controller):
     def _compute(self, obs, starts):
         return np.zeros((obs.shape[0], self.n_act))
 
+    def discrete_realisation(self) -> DiscreteRealisation:
+        """No state, no measurement: the zero action."""
+        idx = self.spec.block_indices()
+        z = np.zeros
+        return DiscreteRealisation(z((0, 0)), z((0, 0)), z((2, 0)), z((2, 0)), z((0, 2)), z((0, 0)),
+                                   z((0, idx.shape[1])), idx, self.control_dt_s)
+
 
 class LinearController(Controller):
     """A discrete LTI filter per corner from measurements to ``[F_cmd, u_d]`` [N].
@@ -305,6 +376,14 @@ class LinearController(Controller):
     def filter_state(self) -> np.ndarray:
         """Copy of the per-env filter state, shape (N, n_corners, n_x)."""
         return self._x.copy()
+
+    def discrete_realisation(self) -> DiscreteRealisation:
+        """The filter in action units: ``C/[F_max, F_d]``, ``D/[F_max, F_d]``, no feedback of the action, at rest."""
+        n_x, n_m = self._B.shape
+        s = self._scale[:, None]
+        return DiscreteRealisation(self._A.copy(), self._B.copy(), self._C / s, self._D / s, np.zeros((n_x, 2)),
+                                   np.zeros((n_x, n_m)), self.measurement_matrix.copy(), self._idx.copy(),
+                                   self.control_dt_s, self.measurement_names)
 
     def output_map(self) -> control.StateSpace:
         """The per-corner controller as a discrete system from the observation block to ``[F_cmd, u_d]`` [N]."""

@@ -75,9 +75,11 @@ from hyperloop_env.envs import tasks
 from hyperloop_env.model import track as trk
 
 from . import design
+from .base import DiscreteRealisation
 from .controllers import CONTROLLERS, Controller, EnvSpec, lqr_design_for
 
-__all__ = ["KALMAN_CHANNELS", "KalmanDesign", "track_velocity_intensity", "kalman_design", "LQGController"]
+__all__ = ["KALMAN_CHANNELS", "KalmanDesign", "DamperProjection", "track_velocity_intensity", "kalman_design",
+           "LQGController"]
 
 #: the sensor channels of one corner that the filter reads (observation labels, without the corner suffix)
 KALMAN_CHANNELS = ("air_gap_deviation", "suspension_travel", "suspension_travel_rate", "body_acceleration",
@@ -262,6 +264,26 @@ def kalman_design(lqr: design.LQRDesign, noise_std, delay_steps: int = 0,
                         track_velocity_intensity_m2_s=q, damper_force_input=gam)
 
 
+@dataclasses.dataclass(frozen=True)
+class DamperProjection:
+    """The physical damper's projection that :class:`LQGController` adds to its filter's prediction.
+
+    Over a step, at the fractions ``points`` of it: the travel rate ``v`` interpolated between the
+    estimate's and the prediction's, the damper's realised command ``u`` on its lag (``lag_index`` of
+    the filter's state, relaxing to the command with the factors ``decay``; the command itself when
+    ``lag_index`` is None), the force ``F = b_s v + u`` projected onto ``[c_min v, c_max v]``; the
+    mean of ``proj(F) − F`` [N] times :attr:`KalmanDesign.damper_force_input` is added to the prediction.
+    """
+
+    damping_N_s_per_m: float
+    min_damping_N_s_per_m: float
+    max_damping_N_s_per_m: float
+    lag_index: int | None
+    decay: tuple
+    force_range_N: float
+    points: tuple = PROJECTION_POINTS
+
+
 class LQGController(Controller):
     """LQR gain on a steady-state Kalman filter of the env's sensors (needs ``observe="sensors"``).
 
@@ -360,6 +382,43 @@ class LQGController(Controller):
             lo, hi = c_min * v, c_max * v
             out += np.clip(f, np.minimum(lo, hi), np.maximum(lo, hi)) - f
         return out / len(PROJECTION_POINTS)
+
+    @property
+    def channel_indices(self) -> np.ndarray:
+        """The observation indices the filter reads, (n_corners, len(kalman.channels))."""
+        return self._idx.copy()
+
+    @property
+    def damper_projection(self) -> DamperProjection | None:
+        """The damper's projection in the filter's prediction (physical actuators), None without one."""
+        if self._projection is None:
+            return None
+        b_s, c_min, c_max, lag, decay, f_d = self._projection
+        return DamperProjection(float(b_s), float(c_min), float(c_max), None if lag is None else int(lag),
+                                tuple(float(a) for a in decay), float(f_d))
+
+    def discrete_realisation(self) -> DiscreteRealisation:
+        """The filter and gain as a :class:`~baselines.base.DiscreteRealisation` of state ``[ŝ_k−1, clip(u_k−1)]``.
+
+        ``ŝ_k = G (A ŝ_k−1 + B u_k−1) + M y_k`` with ``G = I − M C``, ``u_k = −K ŝ_k``: measurements ``y`` (the
+        channels :attr:`channel_indices`, ``S = I``), at rest at the start. Exact with ideal actuators; with
+        the physical damper (:attr:`damper_projection` not None) it leaves out the projection's correction of
+        the prediction (``exact=False``): the linear filter the design assumes.
+        """
+        k = self.kalman
+        n, ny = k.A.shape[0], k.C.shape[0]
+        G = np.eye(n) - k.M @ k.C
+        Kp = np.zeros((2, n))
+        Kp[:, :k.n_lqr] = self._K
+        A = np.zeros((n + 2, n + 2))
+        A[:n, :n], A[:n, n:] = G @ k.A, G @ k.B
+        B = np.zeros((n + 2, ny))
+        B[:n] = k.M
+        C = -Kp @ A[:n]
+        F = np.zeros((n + 2, 2))
+        F[n:] = np.eye(2)
+        return DiscreteRealisation(A, B, C, -Kp @ k.M, F, np.zeros((n + 2, ny)), np.eye(ny), self._idx.copy(),
+                                   self.control_dt_s, tuple(k.channels), exact=self._projection is None)
 
     @property
     def filter_state(self) -> np.ndarray:

@@ -12,7 +12,7 @@ import control
 import numpy as np
 
 from . import design
-from .base import EnvSpec, LinearController, measurement_matrix
+from .base import DiscreteRealisation, EnvSpec, LinearController, measurement_matrix
 
 __all__ = ["LQRController", "lqr_options", "lqr_design_for", "DEFAULT_LQR_TRAVEL_WEIGHT"]
 
@@ -153,6 +153,18 @@ class LQRController(LinearController):
             self._x[starts] = self._internal.initial(m[starts])
         u, self._x = self._internal.step(self._x, m)
         return u.reshape(obs.shape[0], self.n_act)
+
+    def discrete_realisation(self) -> DiscreteRealisation:
+        """As :meth:`LinearController.discrete_realisation`; with internal states (the damper's lag, the Wk
+        filter) ``C = −K Ξ_c``, ``D = −K Ξ_m``, the clipped action fed back (``F = Ψ``) and ``ż_s,prev``
+        starting at the first ż_s (``initial``)."""
+        if self._internal.n == 0:
+            return super().discrete_realisation()
+        it = self._internal
+        X0 = it.initial(np.eye(self.measurement_matrix.shape[0])).T  # the state is linear in m at the start
+        return DiscreteRealisation(it.Pc.copy(), it.Pm.copy(), -(it.K @ it.Xc), -(it.K @ it.Xm), it.Psi.copy(),
+                                   X0, self.measurement_matrix.copy(), self._idx.copy(), self.control_dt_s,
+                                   self.measurement_names)
 
     def closed_loop(self, observe: str | None = None) -> control.StateSpace:
         """As :meth:`LinearController.closed_loop`; a design with the damper's lag (``damper_lag``) is closed

@@ -254,6 +254,40 @@ class PreviewStateFeedback(Controller):
             X[..., m.preview] = obs[:, self._prev_idx] - z_t[..., None]
         return X
 
+    def feedback_terms(self) -> dict:
+        """The numbers of this controller's step, for an exact re-implementation (ONNX export, analysis).
+
+        Per env and corner, with ``b = obs[block_indices[c]]`` (z_p, ż_p, z_s, ż_s, z_t, F_a) and
+        ``d = obs[preview_indices[c]]``; the state ``w`` (Wk filter), ``ż_s,prev`` and ``u_d`` start at 0::
+
+            w   ← wk_A w + wk_B (ż_s − ż_s,prev)/control_dt_s     (w, u_d ← 0 at an episode's start)
+            X   = [z_p − z_t, ż_p, z_s − z_t, ż_s, (F_a if has_fa), (u_d if has_ud), w, d − z_t]
+                  (w at ``filter_slice``, d at ``preview_slice``)
+            actuator action = −K · X (the subclass's law: :class:`PreviewLQR`'s; None for others)
+            damper action a_d = clip(damper_gain (v_damper · X) / force_range_N, −1, 1)
+            u_d ← a_d force_range_N + (u_d − a_d force_range_N) lag_decay,   ż_s,prev ← ż_s
+
+        and the action ``clip([actuator, a_d])`` per corner.
+        """
+        m = self.model
+        return {
+            "control_dt_s": self.control_dt_s,
+            "block_indices": self._blk.copy(),
+            "preview_indices": self._prev_idx.copy(),
+            "mech_states": tuple(m.mech_states),
+            "has_fa": self._has_fa,
+            "has_ud": self._has_ud,
+            "filter_slice": (m.filter.start, m.filter.stop),
+            "preview_slice": (m.preview.start, m.preview.stop),
+            "wk_A": np.array(self._wk_A, dtype=float),
+            "wk_B": np.array(self._wk_B, dtype=float).reshape(-1),
+            "K": np.array(self._K, dtype=float) if isinstance(self, PreviewLQR) else None,
+            "v_damper": np.array(self._v_damper, dtype=float),
+            "damper_gain": float(self._damper_gain),
+            "force_range_N": float(self._F_d),
+            "lag_decay": float(self._lag_decay),
+        }
+
     def _damper_action(self, v: np.ndarray) -> np.ndarray:
         """The damper command for travel rate(s) ``v`` (now or predicted), in action units; replays its lag."""
         a_d = np.clip(self._damper_gain * v / self._F_d, -1.0, 1.0)

@@ -9,8 +9,9 @@ registry for, and the upper layers register themselves in it:
   returns an object with SB3's ``predict(obs, state, episode_start, deterministic)``;
   ``observe`` is the observation mode it needs (``"sensors"`` or ``"state"``), so a
   benchmark builds its env accordingly.
-* ``register_model_loader(loader)``: ``loader(path, env_id=..., env_kwargs=...)``
-  returns such a policy for a saved model file.
+* ``register_model_loader(loader, suffixes=...)``: ``loader(path, env_id=..., env_kwargs=...)``
+  returns such a policy for a saved model file; ``suffixes`` (e.g. ``(".onnx",)``) are the
+  file suffixes it loads (None: any), so a ``.zip`` and an ``.onnx`` reach different loaders.
 
 The upper layers are found the way Gymnasium finds env plugins: through the
 entry-point group ``hyperloop_env.plugins`` (declared in ``pyproject.toml``; each
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 from importlib import metadata
+from pathlib import Path
 from typing import Any, Callable
 
 __all__ = [
@@ -54,7 +56,7 @@ class ControllerEntry:
 
 
 _CONTROLLERS: dict[str, ControllerEntry] = {}
-_MODEL_LOADERS: list[Callable[..., Any]] = []
+_MODEL_LOADERS: list[tuple[Callable[..., Any], tuple[str, ...] | None]] = []  # (loader, suffixes), newest first
 _loaded = False
 _load_errors: list[str] = []
 
@@ -77,12 +79,20 @@ def register_controller(name: str, factory: Callable[..., Any], *, observe: str 
                                          tuple(sorted(dict(env_overrides or {}).items())))
 
 
-def register_model_loader(loader: Callable[..., Any]) -> None:
-    """Register ``loader(path, env_id=..., env_kwargs=...)`` for saved models (the newest is tried first)."""
+def register_model_loader(loader: Callable[..., Any], suffixes=None) -> None:
+    """Register ``loader(path, env_id=..., env_kwargs=...)`` for saved models whose file suffix is one of
+    ``suffixes`` (e.g. ``(".zip",)``, case-insensitive; None: any file). :func:`load_model` uses the newest
+    loader that takes the path's suffix."""
     if not callable(loader):
         raise TypeError(f"model loader must be callable, got {loader!r}")
-    if loader not in _MODEL_LOADERS:
-        _MODEL_LOADERS.insert(0, loader)
+    if suffixes is not None:
+        if isinstance(suffixes, str):
+            suffixes = (suffixes,)
+        suffixes = tuple(str(s).lower() for s in suffixes)
+        if not suffixes or any(not s.startswith(".") for s in suffixes):
+            raise ValueError(f"suffixes must be file suffixes like '.zip', got {suffixes!r}")
+    _MODEL_LOADERS[:] = [e for e in _MODEL_LOADERS if e[0] is not loader]
+    _MODEL_LOADERS.insert(0, (loader, suffixes))
 
 
 def load_plugins() -> None:
@@ -128,8 +138,14 @@ def make_controller(name: str, env, **options):
 
 
 def load_model(path, env_id: str, env_kwargs: dict | None = None, **options):
-    """A saved model as a policy, through the most recently registered model loader (options go to it)."""
+    """A saved model as a policy, through the newest registered loader for its file suffix (options go to it)."""
     load_plugins()
     if not _MODEL_LOADERS:
         raise ValueError(_missing("model loaders"))
-    return _MODEL_LOADERS[0](path, env_id=env_id, env_kwargs=dict(env_kwargs or {}), **options)
+    suffix = Path(path).suffix.lower()
+    for loader, suffixes in _MODEL_LOADERS:
+        if suffixes is None or suffix in suffixes:
+            return loader(path, env_id=env_id, env_kwargs=dict(env_kwargs or {}), **options)
+    known = sorted({s for _, sfx in _MODEL_LOADERS for s in (sfx or ())})
+    raise ValueError(f"no model loader takes {suffix or 'files without a suffix'!r} files ({path}); the registered "
+                     f"loaders take {', '.join(known)}")
