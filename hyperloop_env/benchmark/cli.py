@@ -62,7 +62,7 @@ def build_parser():
     p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
                    help="comma-separated controllers registered in hyperloop_env.plugins (the baselines: passive, "
                         "lead, lead_pd, skyhook, lqr (tuned), lqr_default, lqg, preview_lqr, mpc); '' for none")
-    p.add_argument("--model", action="append", default=[], metavar="PATH.zip",
+    p.add_argument("--model", action="append", default=[], metavar="PATH.zip|PATH.onnx",
                    help="a trained SB3 model to include (repeatable; NAME=PATH names the row). With --suite, the "
                         "same NAME repeated, or NAME=GLOB (quoted, e.g. 'sac=runs/sac_*/model.zip'), is a set of "
                         "training runs of one method: one row, aggregated over its runs (CIs over runs)")
@@ -95,6 +95,10 @@ def build_parser():
     p.add_argument("--overwrite", action="store_true",
                    help="replace the files a previous run listed in --out's manifest (never other files)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--analysis", action="store_true",
+                   help="add each controller's and model's frequency response to report.md (python -m "
+                        "hyperloop_env.analysis: stepped-sine transmissibility against UTACV, margins of the linear "
+                        "ones; files in --out/analysis/; about a minute per controller, several for mpc)")
     p.add_argument("--backend", choices=BACKENDS, default="serial",
                    help="serial (in-process, default), local (process pool) or ray: spread the (controller, "
                         "scenario) pairs over workers")
@@ -173,7 +177,8 @@ def main(argv=None) -> int:
         OutputDir(args.out, "benchmark", overwrite=args.overwrite).check()
         res = run_benchmark(policies, args.env, env_kwargs, scenarios, args.seeds, args.out,
                             reference=reference, progress=not args.no_progress, backend=args.backend,
-                            address=args.address, max_workers=args.workers, overwrite=args.overwrite)
+                            address=args.address, max_workers=args.workers, overwrite=args.overwrite,
+                            analysis=args.analysis)
     except OutputDirError as e:
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2
@@ -252,6 +257,8 @@ def _main_suite(parser, args) -> int:
             parser.error(f"{flag} cannot be combined with --suite: the suite file sets each condition's env, "
                          "scenario and seeds, and scores against its zero and references")
     _check_backend_flags(parser, args)
+    if args.analysis:
+        parser.error("--analysis is for the one-off benchmark (--controllers/--model), not --suite")
     try:
         s = suite_mod.load_suite(args.suite)
         if args.conditions:

@@ -107,7 +107,8 @@ def run_record(model_path: str | os.PathLike) -> dict:
 def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None = None, scenarios=("roughness",),
                   seeds=None, out_dir=None, reference: str | None = "passive", progress: bool = True,
                   curve=None, backend: str = "serial", address: str | None = None,
-                  max_workers: int | None = None, overwrite: bool = False, extra_meta: dict | None = None) -> dict:
+                  max_workers: int | None = None, overwrite: bool = False, extra_meta: dict | None = None,
+                  analysis: bool = False) -> dict:
     """Evaluate each policy on scenarios x seeds; write the report to ``out_dir`` (if given).
 
     ``policies`` maps a name to anything with ``predict`` (or to a baseline name
@@ -138,7 +139,7 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
         raise ValueError(f"reference {reference!r} is not among the controllers evaluated ({', '.join(policies)}); "
                          "pass one of them or None")
     args = (policies, env_id, env_kwargs, scenarios, seeds)
-    rest = (reference, progress, curve, backend, address, max_workers, dict(extra_meta or {}))
+    rest = (reference, progress, curve, backend, address, max_workers, dict(extra_meta or {}), analysis)
     if out_dir is None or isinstance(out_dir, OutputDir):
         return _run_benchmark(*args, out_dir, *rest)
     with OutputDir(out_dir, "benchmark", overwrite=overwrite) as od:
@@ -146,7 +147,7 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
 
 
 def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, reference, progress, curve, backend,
-                   address, max_workers, extra_meta) -> dict:
+                   address, max_workers, extra_meta, analysis=False) -> dict:
     env_kwargs = dict(env_kwargs or {})
     seeds = list(seeds if seeds is not None else range(EVAL_SEED_BASE, EVAL_SEED_BASE + 5))
     scenarios = list(scenarios)
@@ -185,7 +186,14 @@ def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, referenc
             "seeds": seeds, "reference": ref, "elapsed_s": elapsed, **extra_meta}
     result = {"meta": meta, "summary": summary, "rows": [m.row() for m in metrics]}
     if out is not None:
-        out.stage(lambda d: write_benchmark_files(d, result, metrics, records, curve))
+        extra = None
+        if analysis:  # the frequency response of each row (hyperloop_env.analysis), into the same report
+            from hyperloop_env.analysis import write_analysis
+
+            pols = {name: load_model_policy(pol.path, env_id, env_kwargs, **dict(pol.options))
+                    if isinstance(pol, ModelSpec) else pol for name, pol in built.items()}
+            extra = lambda d: write_analysis(pols, env_id, env_kwargs, d).markdown  # noqa: E731
+        out.stage(lambda d: write_benchmark_files(d, result, metrics, records, curve, analysis=extra))
     return result
 
 

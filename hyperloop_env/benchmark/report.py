@@ -506,7 +506,8 @@ DEFINITIONS = (
 )
 
 
-def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, reference: str | None, metrics=None):
+def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, reference: str | None, metrics=None,
+                   extra: str | None = None):
     """report.md: the finding, the headline figure (``figures["headline"]``), the compact table, then the details.
 
     ``figures``: {scenario: {label: relative path}, "headline": path, "spread": path}, any of them
@@ -566,6 +567,8 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
             lines += [f"![{label}]({fig})", ""]
     if "spread" in figures:
         lines += ["## Per-seed spread", "", f"![per-seed spread]({figures['spread']})", ""]
+    if extra:  # e.g. the frequency analysis of --analysis (hyperloop_env.analysis.write_analysis)
+        lines += [extra, ""]
     lines += ["## Definitions", "", DEFINITIONS, ""]
     lines.append("Files: `metrics.csv` (one row per controller × scenario × seed, units in the column names), "
                  "`metrics.json` (the same rows plus this summary).")

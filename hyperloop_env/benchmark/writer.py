@@ -21,7 +21,7 @@ from hyperloop_env.benchmark.report import write_markdown
 from hyperloop_env.utils.io import jsonable
 
 
-def write_report(out_dir, result: dict, metrics, records, curve=None) -> dict:
+def write_report(out_dir, result: dict, metrics, records, curve=None, analysis=None) -> dict:
     """Draw every figure into ``out_dir/figures`` and write ``out_dir/report.md``; returns the figures' paths.
 
     ``result``: the benchmark's dict (``meta``, ``summary``); ``metrics`` and ``records``: the
@@ -41,11 +41,12 @@ def write_report(out_dir, result: dict, metrics, records, curve=None) -> dict:
         figs[sc] = {"PSD vs UTACV": p1, "time response": p2}
     figs["spread"] = "figures/seed_spread.png"
     plot_seed_spread(metrics, d / figs["spread"], reference=ref, controllers=ctrls)
-    write_markdown(d / "report.md", summary, meta, figs, ref, metrics)
+    extra = analysis(d) if analysis is not None else None  # writes its files into d, returns markdown
+    write_markdown(d / "report.md", summary, meta, figs, ref, metrics, extra=extra)
     return figs
 
 
-def write_benchmark_files(d: Path, result, metrics, records, curve):
+def write_benchmark_files(d: Path, result, metrics, records, curve, analysis=None):
     """Write ``metrics.csv``, ``metrics.json`` and the report (:func:`write_report`) of a benchmark into ``d``."""
     rows = result["rows"]
     with open(d / "metrics.csv", "w", newline="") as f:
@@ -53,4 +54,4 @@ def write_benchmark_files(d: Path, result, metrics, records, curve):
         w.writeheader()
         w.writerows(rows)
     (d / "metrics.json").write_text(json.dumps(jsonable(result), indent=2))
-    write_report(d, result, metrics, records, curve)
+    write_report(d, result, metrics, records, curve, analysis)

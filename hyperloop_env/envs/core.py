@@ -477,7 +477,9 @@ class SuspensionCore:
     def apply_reset_options(self, options: dict | None):
         """Validate ``reset(options=...)``; a new scenario becomes the default for later resets.
 
-        Returns ``(scenario, track)`` for :meth:`reset_one`.
+        Returns ``(scenario, track)`` for :meth:`reset_one`. ``options={"tracks": [...]}`` gives each pod
+        its own profile (a sequence of ``batch`` TrackProfiles, pod i the i-th; e.g. one excitation
+        frequency per pod, :mod:`hyperloop_env.analysis`); ``track`` is then that tuple.
         """
         if options is None:
             return None, None
@@ -486,9 +488,9 @@ class SuspensionCore:
                             f"got {type(options).__name__} {options!r}")
         if not options:
             return None, None
-        unknown = sorted(set(options) - {"scenario", "track"})
+        unknown = sorted(set(options) - {"scenario", "track", "tracks"})
         if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['scenario', 'track']")
+            raise ValueError(f"unknown reset option(s) {unknown}; accepted: ['scenario', 'track', 'tracks']")
         scenario = options.get("scenario")
         if scenario is not None:
             check_scenario(scenario)
@@ -497,12 +499,32 @@ class SuspensionCore:
         if track is not None and not isinstance(track, trk.TrackProfile):
             raise TypeError(f"reset(options={{'track': ...}}) must be a hyperloop_env.model.track.TrackProfile, "
                             f"got {type(track).__name__}")
+        tracks = options.get("tracks")
+        if tracks is not None:
+            if track is not None:
+                raise ValueError("reset(options=...): give 'track' (one profile for every pod) or 'tracks' (one per "
+                                 "pod), not both")
+            if isinstance(tracks, (str, bytes)) or not hasattr(tracks, "__len__") or len(tracks) != self.batch:
+                raise ValueError(f"reset(options={{'tracks': ...}}) must be a sequence of {self.batch} TrackProfiles "
+                                 f"(one per pod), got {type(tracks).__name__}"
+                                 + (f" of length {len(tracks)}" if hasattr(tracks, "__len__") else ""))
+            bad = [i for i, t in enumerate(tracks) if not isinstance(t, trk.TrackProfile)]
+            if bad:
+                raise TypeError(f"reset(options={{'tracks': ...}}): entry {bad[0]} is a {type(tracks[bad[0]]).__name__}, "
+                                "not a hyperloop_env.model.track.TrackProfile")
+            track = tuple(tracks)
         if scenario is not None:
             self.scenario = scenario
         return scenario, track
 
     def reset_one(self, i: int, scenario: str | None = None, track: trk.TrackProfile | None = None):
-        """Reset pod ``i``: new parameters (domain randomisation), new track, equilibrium state."""
+        """Reset pod ``i``: new parameters (domain randomisation), new track, equilibrium state.
+
+        ``track``: a profile, or a tuple of one per pod (:meth:`apply_reset_options`' ``tracks``), of which
+        pod ``i`` takes the i-th.
+        """
+        if isinstance(track, tuple):
+            track = track[i]
         rng = self.rngs[i]
         if self.domain_randomization > 0:
             f = 1.0 + rng.uniform(-self.domain_randomization, self.domain_randomization, size=3)
