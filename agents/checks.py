@@ -271,6 +271,18 @@ def _eval_conditions_check(v, hp, algo):
     return list(v)
 
 
+def _baselines_check(v, hp, algo):
+    from hyperloop_env import plugins
+
+    known = plugins.controller_names()
+    if not (isinstance(v, list) and v and all(isinstance(x, str) for x in v) and len(set(v)) == len(v)):
+        raise BadValue(f"a non-empty list of distinct controller names ({', '.join(known)})")
+    bad = [x for x in v if x not in known]
+    if bad:
+        raise BadValue(f"controller names ({', '.join(known)}); unknown: {', '.join(bad)}")
+    return list(v)
+
+
 def _noise_type_check(v, hp, algo):
     if v not in (None, "normal", "ornstein-uhlenbeck"):
         raise BadValue("null, 'normal' or 'ornstein-uhlenbeck'")
@@ -386,6 +398,7 @@ CHECKS = {
     "checkpoint_freq": _int_check(0),
     "benchmark_seeds": _seeds_check,
     "benchmark_scenarios": _scenarios_check,
+    "benchmark_baselines": _baselines_check,
     "noise_type": _noise_type_check,
     "noise_std": _float_check(0.0, lo_open=True),
     # Stable-Baselines3 arguments

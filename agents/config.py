@@ -103,6 +103,8 @@ TRAINING_KEYS: dict[str, Any] = {
     "benchmark_seeds": 5,  # final benchmark: N seeds from 1_000_000, or a list (at most 10_000 seeds)
     "benchmark_suite": None,  # final benchmark on a suite instead ("standard"): the leaderboard in the run directory
     "benchmark_scenarios": ["roughness", "bump_5mm", "step_1mm", "white_noise_1mm", "combined_sines"],
+    # the classical controllers beside the agent in the final benchmark (a suite adds its zero and references)
+    "benchmark_baselines": ["passive", "lead", "lead_pd", "skyhook", "lqr", "lqg", "preview_lqr", "mpc"],
     "noise_type": None,  # action noise for SAC/TD3: "normal" or "ornstein-uhlenbeck"
     "noise_std": 0.1,
 }

@@ -39,7 +39,7 @@ def run_final_benchmark(agent_name: str, agent_policy, env_id: str, hp: dict, se
         return None
     env_kwargs = dict(hp["env_kwargs"])
     policies = {agent_name: agent_policy}
-    for name in BASELINES:
+    for name in hp.get("benchmark_baselines") or BASELINES:
         try:
             policies[name] = bench.make_baseline(name, env_id, env_kwargs)
         except Exception as e:  # noqa: BLE001 - a missing baseline must not cost the agent's evaluation

@@ -391,7 +391,9 @@ def test_companion_files_of_checkpoints(tmp_path):
 
 
 def _tiny_config(path: Path, algo: str, **extra) -> Path:
-    hp = {"env_kwargs": dict(SHORT), "eval_freq": 200, "eval_seeds": 1, "checkpoint_freq": 200}
+    # the cheap baselines only: the OSQP MPC, LQG and the preview LQR add minutes to each subprocess here
+    hp = {"env_kwargs": dict(SHORT), "eval_freq": 200, "eval_seeds": 1, "checkpoint_freq": 200,
+          "benchmark_baselines": ["passive", "lead", "lead_pd", "skyhook", "lqr"]}
     if algo in ("sac", "td3"):
         hp.update(learning_starts=50, batch_size=64, buffer_size=5000, policy_kwargs="dict(net_arch=[32, 32])")
     else:

@@ -419,7 +419,8 @@ def test_train_py_writes_the_distribution_and_eval_only_warns(tmp_path):
     conf.write_text(yaml.safe_dump({"env_kwargs": {"episode_s": 0.5, "max_episode_steps": 100}, "eval_freq": 0,
                                     "checkpoint_freq": 128, "n_steps": 32, "batch_size": 64, "n_epochs": 1,
                                     "policy_kwargs": "dict(net_arch=[16])",
-                                    "conditions": None, "residual": False, "benchmark_suite": None}))
+                                    "conditions": None, "residual": False, "benchmark_suite": None,
+                                    "benchmark_baselines": ["passive"]}))  # the eval-only's rows are not tested here
     train = [sys.executable, "train.py", "--no-progress"]
     subprocess.run([*train, "--algo", "ppo", "--timesteps", "64", "--config", conf, "--out", tmp_path, "--name", "ppo",
                     "--no-benchmark"], cwd=REPO, check=True, capture_output=True, timeout=300)

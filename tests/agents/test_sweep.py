@@ -47,6 +47,8 @@ def tiny_config(tmp_path_factory) -> Path:
     path.write_text(yaml.safe_dump({
         "env_kwargs": dict(SHORT), "eval_freq": 100, "eval_seeds": 1, "checkpoint_freq": 0,
         "learning_starts": 50, "batch_size": 64, "buffer_size": 5000, "policy_kwargs": "dict(net_arch=[32, 32])",
+        # the cheap baselines only: the OSQP MPC, LQG and the preview LQR add minutes to each trial here
+        "benchmark_baselines": ["passive", "lead", "lead_pd", "skyhook", "lqr"],
     }))
     return path
 

@@ -28,7 +28,8 @@ POD = "hyperloop_env/HyperloopPod-v1"
 
 def _tiny(path: Path, **extra) -> Path:
     hp = {"env_kwargs": dict(SHORT), "eval_freq": 100, "eval_seeds": 1, "checkpoint_freq": 100,
-          "learning_starts": 50, "batch_size": 32, "buffer_size": 2000, "policy_kwargs": "dict(net_arch=[16, 16])"}
+          "learning_starts": 50, "batch_size": 32, "buffer_size": 2000, "policy_kwargs": "dict(net_arch=[16, 16])",
+          "benchmark_baselines": ["passive", "lead_pd"]}  # the final benchmark's rows are not what these tests test
     hp.update(extra)
     path.write_text(yaml.safe_dump(hp))
     return path
