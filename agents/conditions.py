@@ -78,7 +78,8 @@ class _Group:
                 twin = base
         if twin is not None:
             self.twin = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
-            self.twin_base = make_base_controller(twin, self.twin)
+            # passive is the zero action (of any observation, preview included): no controller to run
+            self.twin_base = None if twin == "passive" else make_base_controller(twin, self.twin)
         self.max_steps = int(self.inner.venv.unwrapped.max_episode_steps)  # the time limit: all pods at once
 
     def start(self, seed: int) -> np.ndarray:
@@ -91,13 +92,18 @@ class _Group:
             self._twin_start = np.ones(self.twin.num_envs, dtype=bool)
             self._twin_rew = np.zeros(self.twin.num_envs, dtype=np.float32)
             self._steps = 0
-            reset_controller(self.twin_base)
+            if self.twin_base is not None:
+                reset_controller(self.twin_base)
         return obs
 
     def step(self, actions):
         if self.twin is None:
             return self.venv.step(actions)
-        base_actions, _ = self.twin_base.predict(self._twin_obs, episode_start=self._twin_start, deterministic=True)
+        if self.twin_base is None:
+            base_actions = np.zeros((self.twin.num_envs,) + self.twin.action_space.shape, dtype=np.float32)
+        else:
+            base_actions, _ = self.twin_base.predict(self._twin_obs, episode_start=self._twin_start,
+                                                     deterministic=True)
         self.twin.step_async(np.clip(np.asarray(base_actions, dtype=np.float32), -1.0, 1.0))
         obs, rew, done, infos = self.venv.step(actions)
         self._twin_obs, twin_rew, twin_done, _ = self.twin.step_wait()

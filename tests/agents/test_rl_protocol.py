@@ -50,6 +50,13 @@ def test_passive_twin_reward_is_the_gain_over_passive_on_the_same_track():
     conds = [{"speed_m_s": 100.0}]
     kw = dict(SHORT, observe="sensors")
     rng = np.random.default_rng(1)
+    # with the preview too (the observation passive's own checks would refuse: the twin needs none)
+    m = ConditionMixVecEnv(hyperloop_env.POD_ID, dict(SHORT, observe="state", preview_s=0.5), conds, n_envs=2,
+                           group_size=2, seed=5, twin="passive")
+    m.reset()
+    m.step_async(np.zeros((2, 4), dtype=np.float32))
+    assert np.all(m.step_wait()[1] == 0.0)
+    m.close()
 
     def run(actions, twin):
         m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=2, group_size=2, seed=5, twin=twin)
