@@ -133,7 +133,7 @@ def finished_runs(runs: Path, published: bool = False) -> list[Path]:
 def _curves(args, out: Path) -> int:
     from hyperloop_env.benchmark.suite import load_suite
 
-    from .curves import aggregate_curves, anchors, read_curve, run_curve, write_curves
+    from .curves import aggregate_curves, anchors, read_curve, reference_levels, run_curve, write_curves
     from .figures import plot_curves
 
     suite = load_suite("standard")
@@ -162,7 +162,8 @@ def _curves(args, out: Path) -> int:
         print(f"rl_protocol: {name}: {len(curves)} run(s), {len(rows[name])} curve point(s)"
               + (f", last IQM {rows[name][-1]['iqm']:.3f}" if rows[name] else ""), flush=True)
     write_curves(out / "curves.csv", rows)
-    plot_curves(rows, out / "curves.png", conditions=[c.name for c in conditions], seeds=seeds)
+    levels = reference_levels(anchor_eps, conditions, suite.zero, suite.references)
+    plot_curves(rows, out / "curves.png", conditions=[c.name for c in conditions], seeds=seeds, levels=levels)
     return 0
 
 

@@ -25,7 +25,7 @@ from hyperloop_env.metrics.scores import score_table
 from hyperloop_env.utils.io import atomic_write_text
 
 __all__ = ["ANCHOR_FILE", "CURVE_COLUMNS", "read_curve", "anchors", "run_curve", "aggregate_curves",
-           "write_curves"]
+           "reference_levels", "write_curves"]
 
 ANCHOR_FILE = "curve_anchors.json"
 #: curves.csv: one row per (method, env steps): the IQM over runs and its 95 % interval, and each run's own IQM
@@ -90,6 +90,15 @@ def run_curve(curve: dict[int, list], anchor_episodes: list, conditions, zero: s
         scores = [s for cond in names for s in table["scores"].get("run", {}).get(cond, [])]
         out[steps] = {"scores": scores, "wk": float(np.mean([m.wk_rms_m_s2 for m in mine]))}
     return out
+
+
+def reference_levels(anchor_episodes: list, conditions, zero: str, references) -> dict[str, float]:
+    """The IQM score of the zero controller and of each reference on the curve conditions and seeds (the curves'
+    horizontal guides: where passive, LQG or MPC would sit)."""
+    names = [c.name for c in conditions]
+    table = score_table(anchor_episodes, names, zero, references)
+    return {ctrl: _iqm([s for cond in names for s in table["scores"].get(ctrl, {}).get(cond, [])])
+            for ctrl in (zero, *references)}
 
 
 def _iqm(x) -> float:

@@ -11,8 +11,9 @@ from hyperloop_env.utils.plotting import pyplot
 __all__ = ["plot_curves"]
 
 
-def plot_curves(rows_by_method: dict[str, list[dict]], path: Path, conditions=(), seeds=()) -> None:
-    """Sample-efficiency curves: IQM score over runs against env steps, 95 % bootstrap band (rows of curves.csv)."""
+def plot_curves(rows_by_method: dict[str, list[dict]], path: Path, conditions=(), seeds=(), levels=None) -> None:
+    """Sample-efficiency curves: IQM score over runs against env steps, 95 % bootstrap band (rows of curves.csv);
+    ``levels``: {controller: IQM score} drawn as labelled horizontal guides (passive, LQG, MPC ...)."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 4.2), constrained_layout=True)
     for method, rows in rows_by_method.items():
@@ -23,11 +24,13 @@ def plot_curves(rows_by_method: dict[str, list[dict]], path: Path, conditions=()
         (line,) = ax.plot(x, y, marker="o", ms=3, label=f"{method} ({rows[-1]['runs']} runs)")
         lo, hi = [r["iqm_low"] for r in rows], [r["iqm_high"] for r in rows]
         ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
-    ax.axhline(0.0, color="0.5", lw=0.8, ls=":")
-    ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
-    ax.text(ax.get_xlim()[0], 1.0, " best reference", va="bottom", fontsize=8, color="0.4")
-    ax.text(ax.get_xlim()[0], 0.0, " passive", va="bottom", fontsize=8, color="0.4")
     ax.set_xscale("log")
+    for k, (name, level) in enumerate(sorted((levels or {"passive": 0.0, "best reference": 1.0}).items(),
+                                             key=lambda kv: kv[1])):
+        ax.axhline(level, color="0.5", lw=0.8, ls=":")
+        x, ha = (0.01, "left") if k % 2 == 0 else (0.99, "right")  # neighbours on opposite sides: no overlap
+        ax.text(x, level, f" {name} {level:.2f} ", transform=ax.get_yaxis_transform(), va="bottom", ha=ha,
+                fontsize=7, color="0.35")
     ax.set_xlabel("env steps")
     ax.set_ylabel("IQM score over runs (95 % CI)")
     what = ", ".join(conditions)
