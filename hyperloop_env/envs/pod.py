@@ -37,6 +37,9 @@ _INFO_KEYS = (
     ("damper_force_N", ph.S_DAMP),
     ("actuator_power_W", ph.S_POWER),
     ("damper_command_N", ph.S_DAMP_CMD),
+    ("actuator_power_mean_W", ph.S_POWER_MEAN),  # the powers' means over the control step (physics.CORNER_SIGNALS)
+    ("actuator_abs_power_mean_W", ph.S_ABS_POWER_MEAN),
+    ("damper_power_mean_W", ph.S_DAMP_POWER_MEAN),
 )
 # one gather puts the per-corner signals signal-major, so each info entry is a plain slice
 INFO_GATHER = {

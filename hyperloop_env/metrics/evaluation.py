@@ -24,8 +24,22 @@ Metric conventions
   (:func:`hyperloop_env.metrics.spectra.welch_psd`), averaged over the corners, in g²/Hz;
   compared with the UTACV curve over 0.5–20 Hz (worst ratio, and the highest
   frequency up to which the curve holds).
-* Mean actuator power: the mean of |F_a (ż_p − ż_s)| (what the actuator must supply
-  or absorb), summed over the corners.
+* Mean actuator power (``mean_actuator_power_W``, as it always was): the mean of the
+  control-step samples of |F_a (ż_p − ż_s)| (what the actuator must supply or absorb), summed
+  over the corners. A sample at the end of each step is not the step's mean: on a random
+  command it read 15 % high (``tests/metrics/test_energy.py``). The power metrics beside it
+  are pod totals (both corners) of the physics' step means (``info["actuator_power_mean_W"]``,
+  ``…abs_power_mean_W``, ``damper_power_mean_W``: trapezoid over the RK4 substeps, within
+  1 % of the exact means): the mean |power| (``mean_actuator_abs_power_W``), the mean signed
+  power Σ F_a (ż_p − ż_s) (what the actuator puts into the suspension net of what it takes
+  back; > 0 when it feeds the damper), the damper's dissipated power Σ F_b (ż_s − ż_p) (≥ 0 in
+  physical mode, where it only dissipates; F_b on the primary), and the actuator's energy per
+  km of guideway, ``∫ Σ |P| dt`` over the distance run at the run's own speed (1000 × mean
+  |P| / mean speed, J/km). The peak is of the end-of-step samples of Σ |F_a (ż_p − ż_s)| (what
+  the supply must deliver at once; a sample, so at most the true peak). Without the step-mean
+  signals (another env) these are NaN. ``tests/metrics/test_energy.py`` closes the energy
+  balance (actuator and guideway work = damper dissipation + change of stored energy) over
+  an episode within 1 %.
 * Actuator saturation fraction: the fraction of (step, corner) pairs whose primary
   actuator command (action channels 0 and 2, in [-1, 1] units) is at its bound,
   ``|a| ≥ 0.999``, from the recorded actions alone, so it means the same for every
@@ -44,13 +58,16 @@ import numpy as np
 from hyperloop_env.metrics import criteria, spectra, stats
 
 __all__ = ["MAX_SEEDS", "parse_seed_spec", "EpisodeRecord", "EpisodeMetrics", "rollout", "episode_metrics", "evaluate", "summarize",
-           "actuator_saturation_fraction", "damper_hf_power_share", "actuator_command_bias", "EVAL_SEED_BASE"]
+           "actuator_saturation_fraction", "damper_hf_power_share", "actuator_command_bias", "power_metrics",
+           "EVAL_SEED_BASE"]
 
 #: evaluation seeds start here; training seeds stay below (disjoint by construction)
 EVAL_SEED_BASE = 1_000_000
 
 _RECORD_KEYS = ("body_acc_m_s2", "suspension_travel_m", "air_gap_m", "actuator_force_N", "damper_force_N",
                 "actuator_power_W", "track_m")
+#: recorded when the env's ``info`` has them (the power metrics need them)
+_OPTIONAL_KEYS = ("actuator_power_mean_W", "actuator_abs_power_mean_W", "damper_power_mean_W", "speed_m_s")
 
 
 #: the most seeds one seed list (``A-B``, ``A,B,C``) or count may name: checked before a list is built
@@ -91,6 +108,8 @@ class EpisodeRecord:
     ``cost`` is ``info["cost"]`` per step, shape (T,); None when the env provides no cost
     (NaN at any step where it was missing). ``actions`` are the actions the policy gave,
     shape (T, n_act) (per corner ``[actuator, damper]``, in [-1, 1] units before the env clips).
+    ``signals`` holds (T, n_corners) arrays, except ``speed_m_s`` (T,) (the pod's surge speed);
+    it and the step-mean powers are there only where the env's ``info`` had them.
     """
 
     controller: str
@@ -146,6 +165,11 @@ class EpisodeMetrics:
     actuator_saturation_fraction: float = math.nan  # of the steps x corners with |actuator action| >= 0.999
     damper_hf_power_share: float = math.nan  # of the damper command's (mean-removed) power above 20 Hz
     actuator_command_bias: float = math.nan  # |time mean| of the actuator command (action units), mean over corners
+    mean_actuator_abs_power_W: float = math.nan  # time mean of Σ_corners |F_a (ż_p − ż_s)| (step means)
+    mean_actuator_signed_power_W: float = math.nan  # time mean of Σ_corners F_a (ż_p − ż_s)
+    peak_actuator_power_W: float = math.nan  # max over the step-end samples of Σ_corners |F_a (ż_p − ż_s)|
+    mean_damper_power_W: float = math.nan  # time mean of Σ_corners F_b (ż_s − ż_p): dissipated (>= 0 if passive)
+    actuator_energy_J_per_km: float = math.nan  # ∫ Σ_corners |F_a (ż_p − ż_s)| dt per km of guideway run
     psd_frequencies_hz: np.ndarray = field(repr=False, default=None)
     psd_g2_per_hz: np.ndarray = field(repr=False, default=None)
 
@@ -209,7 +233,8 @@ def _rollout_vec(policy, venv, scenario, seeds, name, deterministic):
     T = int(env.max_episode_steps)
     obs, info = venv.reset(seed=seeds)
     n_c = info["body_acc_m_s2"].shape[1]
-    buf = {k: np.zeros((T, n, n_c)) for k in _RECORD_KEYS}
+    keys = _RECORD_KEYS + tuple(k for k in _OPTIONAL_KEYS if k in info)
+    buf = {k: np.zeros((T, n, n_c)) if np.ndim(info[k]) > 1 else np.zeros((T, n)) for k in keys}
     acts = None  # (T, n, n_act), allocated at the first action
     pitch = np.zeros((T, n))
     rew = np.zeros((T, n))
@@ -229,7 +254,7 @@ def _rollout_vec(policy, venv, scenario, seeds, name, deterministic):
             acts = np.zeros((T, n, action.shape[1]), dtype=np.float32)
         acts[t] = action
         obs, r, term, trunc, info = venv.step(action)
-        for k in _RECORD_KEYS:
+        for k in keys:
             buf[k][t] = info[k]
         pitch[t] = info["pitch_rad"]
         rew[t] = r
@@ -250,7 +275,7 @@ def _rollout_vec(policy, venv, scenario, seeds, name, deterministic):
         L = int(lengths[i])
         out.append(EpisodeRecord(
             controller=name, scenario=scenario, seed=s, dt_s=env.control_dt_s,
-            signals={k: buf[k][:L, i].copy() for k in _RECORD_KEYS},
+            signals={k: buf[k][:L, i].copy() for k in keys},
             pitch_rad=pitch[:L, i].copy(), reward=rew[:L, i].copy(), termination=reasons[i] or "time_limit",
             cost=cost[:L, i].copy() if has_cost else None, actions=None if acts is None else acts[:L, i].copy(),
         ))
@@ -316,6 +341,41 @@ def actuator_command_bias(actions) -> float:
     return float(np.mean(np.abs(np.mean(a[:, 0::2], axis=0))))
 
 
+def power_metrics(rec: EpisodeRecord) -> dict:
+    """The power and energy metrics of one episode (module docstring): a dict of
+    ``mean_actuator_abs_power_W``, ``mean_actuator_signed_power_W``, ``peak_actuator_power_W``,
+    ``mean_damper_power_W`` and ``actuator_energy_J_per_km``; NaN where the record lacks the
+    signal (or is empty)."""
+    nan = math.nan
+    out = {"mean_actuator_abs_power_W": nan, "mean_actuator_signed_power_W": nan, "peak_actuator_power_W": nan,
+           "mean_damper_power_W": nan, "actuator_energy_J_per_km": nan}
+    sig = rec.signals
+
+    def pod_total(key):  # (T,) sum over the corners, or None
+        x = sig.get(key)
+        if x is None or np.size(x) == 0:
+            return None
+        x = np.asarray(x, dtype=np.float64)
+        return np.sum(x.reshape(x.shape[0], -1), axis=1)
+
+    samples = sig.get("actuator_power_W")
+    if samples is not None and np.size(samples) > 0:
+        out["peak_actuator_power_W"] = float(np.max(np.sum(np.abs(np.asarray(samples).reshape(len(samples), -1)),
+                                                           axis=1)))
+    for name, key in (("mean_actuator_abs_power_W", "actuator_abs_power_mean_W"),
+                      ("mean_actuator_signed_power_W", "actuator_power_mean_W"),
+                      ("mean_damper_power_W", "damper_power_mean_W")):
+        x = pod_total(key)
+        if x is not None:
+            out[name] = float(np.mean(x))
+    speed = sig.get("speed_m_s")
+    if speed is not None and np.size(speed) > 0 and math.isfinite(out["mean_actuator_abs_power_W"]):
+        v = float(np.mean(np.asarray(speed, dtype=np.float64)))
+        if v > 0:  # (Σ |P| dt) / (Σ V dt), per km
+            out["actuator_energy_J_per_km"] = 1000.0 * out["mean_actuator_abs_power_W"] / v
+    return out
+
+
 def episode_metrics(rec: EpisodeRecord, curve: criteria.ComfortCurve | None = None,
                     band_hz: tuple[float, float] = (0.5, 20.0)) -> EpisodeMetrics:
     """All metrics of one episode (see the module docstring for the conventions)."""
@@ -375,6 +435,7 @@ def episode_metrics(rec: EpisodeRecord, curve: criteria.ComfortCurve | None = No
         actuator_saturation_fraction=actuator_saturation_fraction(rec.actions),
         damper_hf_power_share=damper_hf_power_share(rec.actions, rec.dt_s),
         actuator_command_bias=actuator_command_bias(rec.actions),
+        **power_metrics(rec),
         psd_frequencies_hz=f_out,
         psd_g2_per_hz=p_out,
     )

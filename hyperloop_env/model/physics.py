@@ -141,12 +141,17 @@ CORNER_SIGNALS = (
     "primary_z_m",
     "actuator_power_W",  # F_a (ż_p − ż_s): mechanical power delivered
     "damper_command_N",  # the damper's realised command u_d (its first-order lag's state; = command if no lag)
+    # means over the control step (composite trapezoid over the RK4 substeps' ends; the instantaneous value
+    # at a zero-length step): what the power metrics and the energy balance integrate
+    "actuator_power_mean_W",  # F_a (ż_p − ż_s), signed
+    "actuator_abs_power_mean_W",  # |F_a (ż_p − ż_s)|
+    "damper_power_mean_W",  # F_b (ż_s − ż_p): dissipated by the damper (≥ 0 in physical mode)
 )
 N_CSIG = len(CORNER_SIGNALS)
 VEHICLE_SIGNALS = ("pitch_rad", "pitch_rate_rad_s", "speed_m_s", "position_m", "heave_acc_m_s2", "drag_N", "propulsion_N")
 N_VSIG = len(VEHICLE_SIGNALS)
 (S_BODY_ACC, S_PRIM_ACC, S_GAP, S_TRACK, S_TRAVEL, S_TRAVEL_RATE, S_ACT, S_DAMP, S_BODY_Z, S_PRIM_Z, S_POWER,
- S_DAMP_CMD) = range(N_CSIG)
+ S_DAMP_CMD, S_POWER_MEAN, S_ABS_POWER_MEAN, S_DAMP_POWER_MEAN) = range(N_CSIG)
 
 
 def n_signals(n_corners: int) -> int:
@@ -387,7 +392,8 @@ def _make_models(track_elevation_at, exact_edges):
 
     @numba.njit(inline="always", fastmath=_FM)
     def _quarter_rk4(s, xp, V, F_cmd, u_c, u, hh, ah, p, grid, x0, dx, feats, eps):
-        """One RK4 step of length ``hh`` from position ``xp``; returns (state, realised damper command).
+        """One RK4 step of length ``hh`` from position ``xp``; returns (state, realised damper command, damper
+        force at the step's start).
 
         The damper's realised command follows ``u_c`` through its first-order lag, exactly
         for a held command: ``u(t) = u_c + (u − u_c) e^(−t/τ_d)`` at the stage times, with
@@ -396,7 +402,8 @@ def _make_models(track_elevation_at, exact_edges):
         """
         um = u_c + (u - u_c) * ah
         ue = u_c + (u - u_c) * (ah * ah)
-        k1 = _quarter_rhs_s(s, xp + eps, V, F_cmd, u, p, grid, x0, dx, feats)[0]
+        r1 = _quarter_rhs_s(s, xp + eps, V, F_cmd, u, p, grid, x0, dx, feats)
+        k1 = r1[0]
         k2 = _quarter_rhs_s(_axpy5(s, 0.5 * hh, k1), xp + 0.5 * hh * V, V, F_cmd, um, p, grid, x0, dx, feats)[0]
         k3 = _quarter_rhs_s(_axpy5(s, 0.5 * hh, k2), xp + 0.5 * hh * V, V, F_cmd, um, p, grid, x0, dx, feats)[0]
         k4 = _quarter_rhs_s(_axpy5(s, hh, k3), xp + hh * V - eps, V, F_cmd, ue, p, grid, x0, dx, feats)[0]
@@ -404,7 +411,7 @@ def _make_models(track_elevation_at, exact_edges):
         s = (s[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), s[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
              s[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), s[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
              s[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
-        return s, ue
+        return s, ue, r1[3]
 
 
     @numba.njit(fastmath=_FM)
@@ -429,6 +436,11 @@ def _make_models(track_elevation_at, exact_edges):
         vs0 = y[3]
         eps = EDGE_EPS_M if exact_edges and _has_edges(feats) else 0.0
         hmax = h
+        # step means of the powers: composite trapezoid over the substeps' ends (hp: the last substep's length)
+        ea = 0.0
+        eab = 0.0
+        ed = 0.0
+        hp = 0.0
         for _ in range(nsub):
             if exact_edges and eps > 0.0:
                 rem = h
@@ -439,13 +451,38 @@ def _make_models(track_elevation_at, exact_edges):
                         hh = dist / V
                         hmax = h / EDGE_REFINE  # the edge excites the fast primary mode: finer steps after it
                     ah = ah_h if hh == h else _lag_factor(hh, taud)
-                    s, u = _quarter_rk4(s, xp, V, F_cmd, u_c, u, hh, ah, p, grid, x0, dx, feats, eps)
+                    s1, u, fd = _quarter_rk4(s, xp, V, F_cmd, u_c, u, hh, ah, p, grid, x0, dx, feats, eps)
+                    w = 0.5 * (hp + hh)
+                    pa = s[4] * (s[1] - s[3])
+                    ea += w * pa
+                    eab += w * abs(pa)
+                    ed += w * fd * (s[3] - s[1])
+                    hp = hh
+                    s = s1
                     xp += hh * V
                     rem -= hh
             else:
-                s, u = _quarter_rk4(s, xp, V, F_cmd, u_c, u, h, ah_h, p, grid, x0, dx, feats, 0.0)
+                s1, u, fd = _quarter_rk4(s, xp, V, F_cmd, u_c, u, h, ah_h, p, grid, x0, dx, feats, 0.0)
+                w = 0.5 * (hp + h)
+                pa = s[4] * (s[1] - s[3])
+                ea += w * pa
+                eab += w * abs(pa)
+                ed += w * fd * (s[3] - s[1])
+                hp = h
+                s = s1
                 xp += h * V
         d, z_t, gap, Fd, drag = _quarter_rhs_s(s, xp, V, F_cmd, u, p, grid, x0, dx, feats)
+        pa = s[4] * (s[1] - s[3])
+        pd = Fd * (s[3] - s[1])
+        if dt > 0.0:
+            w = 0.5 * hp
+            sig[S_POWER_MEAN] = (ea + w * pa) / dt
+            sig[S_ABS_POWER_MEAN] = (eab + w * abs(pa)) / dt
+            sig[S_DAMP_POWER_MEAN] = (ed + w * pd) / dt
+        else:
+            sig[S_POWER_MEAN] = pa
+            sig[S_ABS_POWER_MEAN] = abs(pa)
+            sig[S_DAMP_POWER_MEAN] = pd
         for j in range(5):
             y[j] = s[j]
         if dt > 0.0:
@@ -481,17 +518,19 @@ def _make_models(track_elevation_at, exact_edges):
 
     @numba.njit(inline="always", fastmath=_FM)
     def _pod_rk4(s, Vref, dVref, F0, F1, uc0, uc1, u0, u1, hh, ah, p, grid, x0, dx, feats, e0, eps):
-        """One RK4 step of the pod (see :func:`_quarter_rk4`); returns (state, u_front, u_rear)."""
+        """One RK4 step of the pod (see :func:`_quarter_rk4`); returns (state, u_front, u_rear, and the
+        dampers' forces at the step's start, front and rear)."""
         a2 = ah * ah
         um0 = uc0 + (u0 - uc0) * ah
         ue0 = uc0 + (u0 - uc0) * a2
         um1 = uc1 + (u1 - uc1) * ah
         ue1 = uc1 + (u1 - uc1) * a2
-        k1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0, eps)[0]
+        r1 = _pod_rhs_s(s, Vref, dVref, F0, F1, u0, u1, p, grid, x0, dx, feats, e0, eps)
+        k1 = r1[0]
         k2 = _pod_rhs_s(_axpy12(s, 0.5 * hh, k1), Vref, dVref, F0, F1, um0, um1, p, grid, x0, dx, feats, e0)[0]
         k3 = _pod_rhs_s(_axpy12(s, 0.5 * hh, k2), Vref, dVref, F0, F1, um0, um1, p, grid, x0, dx, feats, e0)[0]
         k4 = _pod_rhs_s(_axpy12(s, hh, k3), Vref, dVref, F0, F1, ue0, ue1, p, grid, x0, dx, feats, e0, -eps)[0]
-        return _rk4_12(s, hh, k1, k2, k3, k4), ue0, ue1
+        return _rk4_12(s, hh, k1, k2, k3, k4), ue0, ue1, r1[5], r1[6]
 
 
     @numba.njit(fastmath=_FM)
@@ -526,6 +565,9 @@ def _make_models(track_elevation_at, exact_edges):
         vpr0 = y[9]
         eps = EDGE_EPS_M if exact_edges and _has_edges(feats) else 0.0
         hmax = h
+        # step means of the powers per corner: composite trapezoid over the substeps' ends (see quarter_advance)
+        ea0 = ea1 = eab0 = eab1 = ed0 = ed1 = 0.0
+        hp = 0.0
         for _ in range(nsub):
             if exact_edges and eps > 0.0:
                 rem = h
@@ -537,13 +579,41 @@ def _make_models(track_elevation_at, exact_edges):
                         hh = dist / V  # to the first edge under either corner (V changes little in hh)
                         hmax = h / EDGE_REFINE  # see quarter_advance
                     ah = ah_h if hh == h else _lag_factor(hh, taud)
-                    s, ud0, ud1 = _pod_rk4(s, Vref, dVref, F0, F1, uc0, uc1, ud0, ud1, hh, ah, p, grid, x0, dx,
-                                           feats, e0, eps)
+                    s1, ud0, ud1, fd0, fd1 = _pod_rk4(s, Vref, dVref, F0, F1, uc0, uc1, ud0, ud1, hh, ah, p, grid,
+                                                      x0, dx, feats, e0, eps)
+                    w = 0.5 * (hp + hh)
+                    # written as the signals below are (F_a (ż_p − ż_s), ż_s − ż_p), so that the compiler's
+                    # fast-math rewriting of the shared terms leaves the signals' values as they were
+                    vs0 = s[3] + 1.0 * L2 * s[5]
+                    vs1 = s[3] + -1.0 * L2 * s[5]
+                    pa0 = s[10] * (s[7] - vs0)
+                    pa1 = s[11] * (s[9] - vs1)
+                    ea0 += w * pa0
+                    ea1 += w * pa1
+                    eab0 += w * abs(pa0)
+                    eab1 += w * abs(pa1)
+                    ed0 += w * fd0 * (vs0 - s[7])
+                    ed1 += w * fd1 * (vs1 - s[9])
+                    hp = hh
+                    s = s1
                     Vref += hh * dVref
                     rem -= hh
             else:
-                s, ud0, ud1 = _pod_rk4(s, Vref, dVref, F0, F1, uc0, uc1, ud0, ud1, h, ah_h, p, grid, x0, dx, feats,
-                                       e0, 0.0)
+                s1, ud0, ud1, fd0, fd1 = _pod_rk4(s, Vref, dVref, F0, F1, uc0, uc1, ud0, ud1, h, ah_h, p, grid, x0,
+                                                  dx, feats, e0, 0.0)
+                w = 0.5 * (hp + h)
+                vs0 = s[3] + 1.0 * L2 * s[5]  # as above
+                vs1 = s[3] + -1.0 * L2 * s[5]
+                pa0 = s[10] * (s[7] - vs0)
+                pa1 = s[11] * (s[9] - vs1)
+                ea0 += w * pa0
+                ea1 += w * pa1
+                eab0 += w * abs(pa0)
+                eab1 += w * abs(pa1)
+                ed0 += w * fd0 * (vs0 - s[7])
+                ed1 += w * fd1 * (vs1 - s[9])
+                hp = h
+                s = s1
                 Vref += h * dVref
         d, P, drag, g0, g1, Fd0, Fd1 = _pod_rhs_s(s, Vref, dVref, F0, F1, ud0, ud1, p, grid, x0, dx, feats, e0)
         for j in range(12):
@@ -574,6 +644,23 @@ def _make_models(track_elevation_at, exact_edges):
             sig[o + S_PRIM_Z] = y[ip]
             sig[o + S_POWER] = y[10 + c] * (y[ip + 1] - v_s)
             sig[o + S_DAMP_CMD] = ud0 if c == 0 else ud1
+        # the step means end on the signals just written (computed from them, so that adding the means left every
+        # other signal's arithmetic as it was, bit for bit)
+        w = 0.5 * hp
+        pa0, pa1 = sig[S_POWER], sig[N_CSIG + S_POWER]
+        pd0 = Fd0 * sig[S_TRAVEL_RATE]
+        pd1 = Fd1 * sig[N_CSIG + S_TRAVEL_RATE]
+        if dt > 0.0:
+            sig[S_POWER_MEAN] = (ea0 + w * pa0) / dt
+            sig[N_CSIG + S_POWER_MEAN] = (ea1 + w * pa1) / dt
+            sig[S_ABS_POWER_MEAN] = (eab0 + w * abs(pa0)) / dt
+            sig[N_CSIG + S_ABS_POWER_MEAN] = (eab1 + w * abs(pa1)) / dt
+            sig[S_DAMP_POWER_MEAN] = (ed0 + w * pd0) / dt
+            sig[N_CSIG + S_DAMP_POWER_MEAN] = (ed1 + w * pd1) / dt
+        else:
+            sig[S_POWER_MEAN], sig[N_CSIG + S_POWER_MEAN] = pa0, pa1
+            sig[S_ABS_POWER_MEAN], sig[N_CSIG + S_ABS_POWER_MEAN] = abs(pa0), abs(pa1)
+            sig[S_DAMP_POWER_MEAN], sig[N_CSIG + S_DAMP_POWER_MEAN] = pd0, pd1
         o = 2 * N_CSIG
         sig[o + 0] = y[4]
         sig[o + 1] = y[5]
