@@ -185,8 +185,32 @@ def build(suite, table: dict, agg: dict, prof: dict, metrics, ood: dict | None =
         "elapsed_s": elapsed_s,
         "backend": backend,
     }
+    board["power"] = _power_summary(metrics, run_map)
     board["finding"] = finding(board)
     return board
+
+
+#: the power and energy figures of the leaderboard's power table: (EpisodeMetrics field, label, scale)
+POWER_COLUMNS = (("mean_actuator_abs_power_W", "actuator mean abs power [kW]", 1e-3),
+                 ("mean_actuator_signed_power_W", "actuator net power [kW]", 1e-3),
+                 ("peak_actuator_power_W", "actuator peak power [kW]", 1e-3),
+                 ("mean_damper_power_W", "damper dissipation [kW]", 1e-3),
+                 ("actuator_energy_J_per_km", "actuator energy [kJ/km]", 1e-3))
+
+
+def _power_summary(metrics, run_map: dict) -> dict:
+    """{row: {field: mean over every episode of every run}} of :data:`POWER_COLUMNS` (the pod: both corners)."""
+    label_row = {label: row for row, labels in run_map.items() for label in labels}
+    acc: dict = {}
+    for m in metrics:
+        row = label_row.get(m.controller)
+        if row is None:
+            continue
+        for field, _, _ in POWER_COLUMNS:
+            v = getattr(m, field, math.nan)
+            if isinstance(v, (int, float)) and math.isfinite(v):
+                acc.setdefault(row, {}).setdefault(field, []).append(float(v))
+    return {row: {f: sum(v) / len(v) for f, v in d.items()} for row, d in acc.items()}
 
 
 #: the columns of :func:`scores_csv_text` / :func:`write_scores_csv` (one row per episode), in order
@@ -413,6 +437,17 @@ def markdown(board: dict, figures: dict) -> str:
         i = board["score"]["conditions"][c]
         cells = [_sig(wk.get(r["controller"], {}).get(c)) for r in rows]
         L.append(f"| {c} | {_sig(i['zero'])} | {i['best_reference']} {_sig(i['best'])} | " + " | ".join(cells) + " |")
+    power = board.get("power") or {}
+    if power:
+        L += ["", "## Power and energy (the pod, both corners; mean over every episode of the suite)", "",
+              "| controller | " + " | ".join(label for _, label, _ in POWER_COLUMNS) + " |",
+              "|---|" + "---|" * len(POWER_COLUMNS)]
+        for r in rows:
+            p = power.get(r["controller"], {})
+            L.append(f"| {r['controller']} | " + " | ".join(_sig(p[f] * k) if f in p else "–"
+                                                           for f, _, k in POWER_COLUMNS) + " |")
+        L += ["", "Mechanical power F_a (ż_p − ż_s) averaged over each control step's integration substeps; the "
+              "damper's is what it dissipates; energy per km of guideway at the episode's speed.", ""]
     L += ["", "## Conditions", "", "| condition | what | env arguments | seeds |", "|---|---|---|---|"]
     for c in board["suite"]["conditions"]:
         s = c["seeds"]
