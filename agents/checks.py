@@ -261,7 +261,10 @@ def _eval_conditions_check(v, hp, algo):
         return None
     from hyperloop_env.benchmark.suite import load_suite
 
-    suite = load_suite(hp.get("benchmark_suite") or "standard", check_envs=False)
+    try:
+        suite = load_suite(hp.get("benchmark_suite") or "standard", check_envs=False)
+    except ValueError as e:  # the suite named by benchmark_suite (checked on its own) does not load
+        raise BadValue(f"condition names of the suite benchmark_suite names, which does not load ({e})") from None
     names = [c.name for c in suite.conditions]
     if not (isinstance(v, list) and v and all(isinstance(x, str) for x in v) and len(set(v)) == len(v)):
         raise BadValue(f"null or a list of distinct condition names of the suite {suite.name!r}")

@@ -38,6 +38,10 @@ def test_config_errors_name_the_key(tmp_path):
     bad.write_text("eval_conditions: [nominal, no_such_condition]\n")
     with pytest.raises(ValueError, match="eval_conditions.*no_such_condition"):
         load_hyperparams("ppo", hyperloop_env.POD_ID, bad)
+    # a bad benchmark_suite beside eval_conditions is named, not an uncaught SuiteError (found by the config fuzzer)
+    bad.write_text("eval_conditions: [nominal]\nbenchmark_suite: '3e-4'\n")
+    with pytest.raises(ValueError, match=r"^.*bad.yml: .*(eval_conditions|benchmark_suite)"):
+        load_hyperparams("ppo", hyperloop_env.POD_ID, bad)
     bad.write_text("paired_twin: passive\n")  # ppo.yml's default is a residual: its twin is its base
     with pytest.raises(ValueError, match="paired_twin"):
         load_hyperparams("ppo", hyperloop_env.POD_ID, bad)
