@@ -296,7 +296,12 @@ class PodEnv(_SuspensionEnv):
     65,536 pods (``num_envs``).
 
     ``reset(options={"scenario": name})`` switches scenario; ``options={"track": TrackProfile}``
-    runs a given track.
+    runs a given track; the native vector env also takes ``options={"tracks": [...]}``, one profile
+    per pod (the stepped-sine sweeps of :mod:`hyperloop_env.analysis`).
+
+    Power per corner in ``info``: ``actuator_power_W`` (F_a (ż_p − ż_s) at the step's end),
+    ``actuator_power_mean_W`` and ``actuator_abs_power_mean_W`` (its signed and absolute means over
+    the step's integration substeps) and ``damper_power_mean_W`` (what the damper dissipates).
 
     ## Example
     >>> import gymnasium as gym
