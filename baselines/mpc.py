@@ -46,7 +46,6 @@ import scipy.sparse as sp
 from hyperloop_env import plugins
 
 from .preview_control import (
-    DEFAULT_DAMPER_LEAD_STEPS,
     DEFAULT_DAMPER_OVERSHOOT,
     DEFAULT_PREVIEW_S,
     DEFAULT_SOFT_DAMPING_N_S_PER_M,
@@ -151,7 +150,7 @@ class MPC(PreviewStateFeedback):
     def __init__(self, env, preview_s: float | None = None, horizon_steps: int = DEFAULT_HORIZON_STEPS,
                  travel_bound_m: float | None = None,
                  damping_N_s_per_m: float = DEFAULT_SOFT_DAMPING_N_S_PER_M, damper: str = "predictive",
-                 damper_lead_steps: float = DEFAULT_DAMPER_LEAD_STEPS,
+                 damper_lead_steps: float | None = None,
                  damper_overshoot: float = DEFAULT_DAMPER_OVERSHOOT, eps_abs: float = 1e-6, eps_rel: float = 1e-6,
                  max_iter: int = 4000, **weights):
         import osqp

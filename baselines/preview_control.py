@@ -85,6 +85,7 @@ __all__ = [
     "preview_lqr_design",
     "PreviewLQR",
     "DEFAULT_DAMPER_LEAD_STEPS",
+    "damper_lead_steps_for",
     "DEFAULT_DAMPER_OVERSHOOT",
     "PreviewStateFeedback",
     "lead_row",
@@ -94,8 +95,19 @@ __all__ = [
 
 #: guideway preview of the registered controllers [s] (the gain is nearly flat beyond 0.2 s)
 DEFAULT_PREVIEW_S = 0.5
-#: steps ahead at which the predictive damper reads the travel rate (its lag: τ_d = 3.2 steps)
+#: steps ahead at which the predictive damper reads the travel rate for the default damper (10 Hz: τ_d = 3.2
+#: steps); the default (``damper_lead_steps=None``) scales it with the damper's time constant, so that a faster
+#: damper is read less far ahead (a fixed 2.5 steps made preview_lqr and mpc worse as the damper's bandwidth
+#: grew: 0.479 -> 0.506 m/s² from 10 to 100 Hz at 5 kN; scaled, 0.479 -> 0.458, the hardware study's check)
 DEFAULT_DAMPER_LEAD_STEPS = 2.5
+#: the damper bandwidth [Hz] DEFAULT_DAMPER_LEAD_STEPS was tuned for
+LEAD_TUNED_DAMPER_BANDWIDTH_HZ = 10.0
+
+
+def damper_lead_steps_for(damper_bandwidth_hz: float) -> float:
+    """The default lead: :data:`DEFAULT_DAMPER_LEAD_STEPS` times the damper's time constant over the one it was
+    tuned for (exactly 2.5 at 10 Hz)."""
+    return DEFAULT_DAMPER_LEAD_STEPS * (LEAD_TUNED_DAMPER_BANDWIDTH_HZ / float(damper_bandwidth_hz))
 #: κ of the predictive damper: how far its command overshoots to the soft side
 DEFAULT_DAMPER_OVERSHOOT = 3.0
 
@@ -136,8 +148,8 @@ class PreviewStateFeedback(Controller):
     Damper policies (``damper``)
         ``"predictive"`` (default): the design model has the fixed damper ``c v``; the command
         is ``clip(κ (c − b_s) v̂, ±F_d)`` with v̂ the travel rate that the LQR's closed loop
-        ``(A − BK)^ℓ X`` predicts ``ℓ`` steps ahead (``damper_lead_steps`` ℓ = 2.5, fractional
-        steps interpolated; ``damper_overshoot`` κ = 3). The lead makes up for the damper's
+        ``(A − BK)^ℓ X`` predicts ``ℓ`` steps ahead (``damper_lead_steps`` ℓ = 2.5 at a 10 Hz damper,
+        scaled with τ_d; fractional steps interpolated; ``damper_overshoot`` κ = 3). The lead makes up for the damper's
         lag (τ_d = 3.2 steps); κ > 1 overshoots to the soft side, which the projection clips
         to c_min v: the damper sits at its soft end except around the zero crossings of v,
         and c (1e4 N s/m, 2 c_min) is its effective mean in the model. The MPC uses the same
@@ -154,7 +166,7 @@ class PreviewStateFeedback(Controller):
 
     def __init__(self, env, preview_s: float | None = None,
                  damping_N_s_per_m: float = DEFAULT_SOFT_DAMPING_N_S_PER_M, damper: str = "predictive",
-                 damper_lead_steps: float = DEFAULT_DAMPER_LEAD_STEPS,
+                 damper_lead_steps: float | None = None,
                  damper_overshoot: float = DEFAULT_DAMPER_OVERSHOOT, **weights):
         cls = self.name
         spec, n_env = preview_env_spec(env)
@@ -172,6 +184,8 @@ class PreviewStateFeedback(Controller):
         if damper not in ("predictive", "law"):
             raise ValueError(f"{cls}: damper must be 'predictive' or 'law', got {damper!r}")
         c = _check_number(cls, "damping_N_s_per_m", damping_N_s_per_m)
+        if damper_lead_steps is None:
+            damper_lead_steps = damper_lead_steps_for(spec.actuators.damper_bandwidth_hz)
         lead = _check_number(cls, "damper_lead_steps", damper_lead_steps)
         kappa = _check_number(cls, "damper_overshoot", damper_overshoot, positive=True)
         names = {f.name for f in dataclasses.fields(PreviewWeights)}
@@ -343,7 +357,7 @@ class PreviewLQR(PreviewStateFeedback):
 
     def __init__(self, env, preview_s: float | None = None,
                  damping_N_s_per_m: float = DEFAULT_SOFT_DAMPING_N_S_PER_M, damper: str = "predictive",
-                 damper_lead_steps: float = DEFAULT_DAMPER_LEAD_STEPS,
+                 damper_lead_steps: float | None = None,
                  damper_overshoot: float = DEFAULT_DAMPER_OVERSHOOT, **weights):
         super().__init__(env, preview_s, damping_N_s_per_m, damper, damper_lead_steps, damper_overshoot, **weights)
 

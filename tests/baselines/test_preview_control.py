@@ -278,3 +278,24 @@ def test_register_declares_the_env_it_needs():
         assert e.observe == "state" and dict(e.env_overrides) == {"preview_s": 0.5}
         ctrl = e.factory(gym.make(POD, observe="state", preview_s=0.5))
         assert ctrl.observe == "state" and ctrl.env_overrides == {"preview_s": 0.5}
+
+
+def test_a_faster_damper_never_makes_preview_lqr_worse():
+    """The predictive damper's lead scales with the damper's time constant (exactly 2.5 steps at 10 Hz): with a
+    fixed 2.5 steps a 100 Hz damper made preview_lqr worse than a 10 Hz one (0.506 against 0.479 m/s²), which
+    the hardware study's sanity check found."""
+    from baselines.preview_control import DEFAULT_DAMPER_LEAD_STEPS, PreviewLQR, damper_lead_steps_for
+    from hyperloop_env.benchmark.engine import evaluate_pair
+
+    assert damper_lead_steps_for(10.0) == DEFAULT_DAMPER_LEAD_STEPS == 2.5
+    wk = []
+    for bw in (10.0, 100.0):
+        kw = {"actuators": {"mode": "physical", "damper_bandwidth_hz": bw}, "episode_s": 2.0, "observe": "state",
+              "preview_s": 0.5}
+        env = gym.make(hyperloop_env.POD_ID, **kw)
+        ctrl = PreviewLQR(env)
+        env.close()
+        assert ctrl.options["damper_lead_steps"] == pytest.approx(2.5 * 10.0 / bw)
+        ms, _ = evaluate_pair(ctrl, "p", hyperloop_env.POD_ID, kw, "roughness", [8500000, 8500001], in_worker=False)
+        wk.append(np.mean([m.wk_rms_m_s2 for m in ms]))
+    assert wk[1] <= wk[0], wk
