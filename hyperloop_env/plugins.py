@@ -54,6 +54,14 @@ class ControllerEntry:
     description: str = ""
     env_overrides: tuple = ()  # (name, value) pairs of other env arguments it needs, e.g. (("preview_s", 0.5),)
 
+    def env_kwargs_for(self, env_kwargs: dict | None = None) -> dict:
+        """``env_kwargs`` with the observation mode and the other env arguments this controller needs."""
+        kw = dict(env_kwargs or {})
+        if self.observe is not None:
+            kw["observe"] = self.observe
+        kw.update(dict(self.env_overrides))
+        return kw
+
 
 _CONTROLLERS: dict[str, ControllerEntry] = {}
 _MODEL_LOADERS: list[tuple[Callable[..., Any], tuple[str, ...] | None]] = []  # (loader, suffixes), newest first

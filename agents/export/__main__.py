@@ -20,16 +20,15 @@ Every argument is checked before any work.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import os
 import sys
-import uuid
 from pathlib import Path
 
 import hyperloop_env
 from hyperloop_env.utils.cli import bounded_int
+from hyperloop_env.utils.io import atomic_write_bytes
 from hyperloop_env.utils.outdir import OutputDirError, check_output_file
 
 from .deps import require_onnx, require_onnxruntime
@@ -85,18 +84,6 @@ def build_parser():
     p.add_argument("--seeds-per-condition", type=bounded_int("--seeds-per-condition", 100), default=1,
                    help="with --parity: seeds of each condition (default %(default)s)")
     return p
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    """``data`` to ``path`` whole or not at all (a temporary sibling, then ``os.replace``)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
 
 
 def _check_deps(parser):
@@ -202,7 +189,7 @@ def _export(parser, args) -> int:
     except (FileNotFoundError, ValueError) as e:  # NotExportable included
         print(f"agents.export: error: {e}", file=sys.stderr)
         return 2
-    _write_bytes(out, proto.SerializeToString())
+    atomic_write_bytes(out, proto.SerializeToString())
     meta = {p.key: p.value for p in proto.metadata_props}
     print(f"wrote {out}: n_obs={meta['n_obs']}, n_act={meta['n_act']}, n_state={meta['n_state']} "
           f"({meta['state_precision']}), control step {float(meta['control_dt_s']) * 1e3:g} ms; {meta['controller']}")
@@ -227,7 +214,7 @@ def _latency(parser, args, json_out) -> int:
     print(format_table(results))
     print(f"\n(target for a shipped learned policy's exported step: p99 < {TARGET_P99_MS} ms)")
     if json_out is not None:
-        _write_bytes(json_out, json.dumps([dataclasses.asdict(r) for r in results], indent=2).encode())
+        atomic_write_bytes(json_out, json.dumps([dataclasses.asdict(r) for r in results], indent=2).encode())
     return 0
 
 
@@ -261,7 +248,7 @@ def _parity(parser, args, json_out) -> int:
         print(f"agents.export: error: {e}", file=sys.stderr)
         return 2
     if json_out is not None:
-        _write_bytes(json_out, json.dumps([dataclasses.asdict(r) for r in results], indent=2).encode())
+        atomic_write_bytes(json_out, json.dumps([dataclasses.asdict(r) for r in results], indent=2).encode())
     return 0 if all(r.ok for r in results) else 1
 
 

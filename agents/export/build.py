@@ -325,10 +325,7 @@ def export_controller(name: str, env_id: str = hyperloop_env.POD_ID, env_kwargs:
     observation mode and env overrides over ``env_kwargs``; ``options`` go to its factory)."""
     entry = plugins.controller_entry(name)
     env_kwargs = dict(env_kwargs or {})
-    kw = dict(env_kwargs)
-    if entry.observe is not None:
-        kw["observe"] = entry.observe
-    kw.update(dict(entry.env_overrides))
+    kw = entry.env_kwargs_for(env_kwargs)
     env = gym.make(env_id, **kw)
     try:
         ctrl = entry.factory(env, **dict(options or {}))

@@ -32,10 +32,7 @@ def controller_policy(name: str, env_id: str, env_kwargs: dict, row_name: str | 
     """The registered controller ``name`` built for ``env_id`` with ``env_kwargs`` (ValueError if unknown);
     ``options`` go to its factory (e.g. ``tuned=False`` for the baselines' untuned lqg)."""
     entry = plugins.controller_entry(name)
-    kw = dict(env_kwargs)
-    if entry.observe is not None:
-        kw["observe"] = entry.observe
-    kw.update(dict(entry.env_overrides))
+    kw = entry.env_kwargs_for(env_kwargs)
     env = gym.make(env_id, **kw)
     try:
         ctrl = entry.factory(env, **options)

@@ -59,11 +59,8 @@ def make_baseline(name: str, env_id: str, env_kwargs: dict):
     import gymnasium as gym
 
     entry = plugins.controller_entry(name)
-    kw = dict(env_kwargs)
-    if entry.observe is not None:
-        kw["observe"] = entry.observe
+    kw = entry.env_kwargs_for(env_kwargs)
     overrides = dict(entry.env_overrides)
-    kw.update(overrides)
     env = gym.make(env_id, **kw)
     try:
         ctrl = entry.factory(env)
