@@ -12,6 +12,13 @@ Stages (``--stage``, default all, in this order; each one resumes what it finds 
 * ``suite``: the standard suite on every finished run, each method's runs one row
   (``python -m hyperloop_env.benchmark --suite standard --model METHOD=GLOB``), into
   ``OUT/suite/``, and the per-run score table ``OUT/scores.csv``.
+
+One more stage runs only when named (it is not part of ``all``):
+
+* ``tune``: an optuna study per named method (:mod:`agents.rl_protocol.tuning`): ``--trials``
+  trials of ``--tune-timesteps`` env steps each, scored on validation seeds (2,000,000 +) of the
+  curve conditions, into ``WORK/tune/<method>/`` (resumable) and ``OUT/tuning/<method>/``
+  (``trials.csv``, ``best.yml``, ``search_space.json``).
 """
 
 from __future__ import annotations
@@ -25,6 +32,10 @@ from ..sweep.plan import count_at_least
 from .methods import CURVE_CONDITIONS, DEFAULT_METHODS, METHODS, method_dir, parse_methods
 
 STAGES = ("train", "curves", "suite")
+#: stages run only when named
+EXTRA_STAGES = ("tune",)
+#: the most tuning trials per method
+MAX_TRIALS = 1000
 #: the most training runs per method
 MAX_RUNS = 100
 
@@ -40,11 +51,11 @@ def _stages(text: str) -> list[str]:
     names = list(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
     if text.strip() == "all":
         return list(STAGES)
-    bad = [n for n in names if n not in STAGES]
+    bad = [n for n in names if n not in STAGES + EXTRA_STAGES]
     if bad or not names:
         raise argparse.ArgumentTypeError(f"unknown stage(s) {', '.join(bad) or repr(text)}; choose from all, "
-                                         f"{', '.join(STAGES)}")
-    return [s for s in STAGES if s in names]
+                                         f"{', '.join(STAGES + EXTRA_STAGES)}")
+    return [s for s in EXTRA_STAGES + STAGES if s in names]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,14 +71,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated methods (default all: {', '.join(DEFAULT_METHODS)})")
     p.add_argument("--runs", type=count_at_least(1, MAX_RUNS), default=5,
                    help=f"training runs per method: training seeds 0 .. runs-1 (default 5, at most {MAX_RUNS})")
-    p.add_argument("--stage", type=_stages, default=list(STAGES), help="all (default) or some of: "
-                   + ", ".join(STAGES))
+    p.add_argument("--stage", type=_stages, default=list(STAGES), help="all (default: "
+                   + ", ".join(STAGES) + ") or some of: " + ", ".join(STAGES + EXTRA_STAGES)
+                   + " (tune runs only when named, before the others)")
     p.add_argument("--timesteps", default=None, help="env steps of every run (default: each method's config)")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="the sweep's backend (default local)")
     p.add_argument("--num-cpus", type=count_at_least(1), default=None,
                    help="CPUs of the sweep's pool and of the suite's workers (default: all of this machine's)")
     p.add_argument("--suite-seeds", type=count_at_least(1, 5), default=None,
                    help="the first N seeds of each suite condition (default the suite's 5; fewer: a quicker check)")
+    p.add_argument("--trials", type=count_at_least(1, MAX_TRIALS), default=12,
+                   help="--stage tune: finished (complete or pruned) trials per method (default 12)")
+    p.add_argument("--tune-timesteps", type=count_at_least(1000, 100_000_000), default=1_000_000,
+                   help="--stage tune: env steps of each trial (default 1,000,000), evaluated at each quarter")
     p.add_argument("--conditions", default=None,
                    help="suite conditions, comma-separated (default all 19; fewer: a quicker check)")
     return p
@@ -198,15 +214,35 @@ def _suite(args, out: Path) -> int:
     return 0
 
 
+def _tune(args, out: Path) -> int:
+    from .tuning import tune
+
+    worst = 0
+    for name in args.methods:
+        rc = tune(name, Path(args.work), out, args.trials, args.tune_timesteps)
+        worst = max(worst, rc)
+        if rc == 130:
+            return rc
+    return worst
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.num_cpus and args.num_cpus > (os.cpu_count() or 1):
         parser.error(f"--num-cpus: expected at most this machine's {os.cpu_count() or 1} CPUs, got {args.num_cpus}")
+    if "tune" in args.stage:
+        from .tuning import search_space
+
+        for name in args.methods:
+            try:
+                search_space(name)
+            except ValueError as e:
+                parser.error(f"--methods: {e}")
     out = Path(args.out)
     rc = 0
     for stage in args.stage:
-        rc = max(rc, {"train": _train, "curves": _curves, "suite": _suite}[stage](args, out))
+        rc = max(rc, {"train": _train, "curves": _curves, "suite": _suite, "tune": _tune}[stage](args, out))
         if rc == 130:
             break
     return rc
