@@ -226,6 +226,12 @@ def _class_check(v, hp, algo):
     return v
 
 
+def _paired_scale_check(v, hp, algo):
+    if v != "condition":
+        raise BadValue("null or 'condition'")
+    return v
+
+
 def _policy_check(v, hp, algo):
     aliases = sorted(getattr(algo_class(algo), "policy_aliases", {}) or {"MlpPolicy": None})
     if not isinstance(v, str) or v not in aliases:
@@ -389,6 +395,7 @@ CHECKS = {
     "residual_observe_base": _bool_check,
     "residual_paired_reward": _bool_check,
     "paired_twin": _optional(_residual_base_check),
+    "paired_scale": _optional(_paired_scale_check),
     "env_kwargs": _env_kwargs_check,
     "condition_weights": _condition_weights_check,  # before conditions: a mapping reads the suite's names
     "conditions": _conditions_check,

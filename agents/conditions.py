@@ -64,9 +64,15 @@ class _Group:
     # defaults of the attributes added with the pairing: a training env pickled before it (a checkpoint's) resumes
     twin = twin_base = _twin_obs = _twin_start = _twin_rew = None
     _steps = 0
+    scale = None  # paired_scale: "condition" divides the paired comfort by the twin's running cost
+    twin_cost = None  # that running cost per pod-step (an exponential mean over the group's steps)
+    #: the running cost's weight of each new step: a time constant of about one 5 s episode
+    COST_RATE = 1e-3
 
-    def __init__(self, env_id, kwargs, group_size, residual, paired=False, twin=None):
+    def __init__(self, env_id, kwargs, group_size, residual, paired=False, twin=None, scale=None):
         from hyperloop_env.envs.sb3 import make_sb3_vec_env
+
+        self.scale = scale
 
         self.venv = make_sb3_vec_env(env_id, n_envs=group_size, seed=0, **kwargs)
         self.inner = self.venv
@@ -106,7 +112,7 @@ class _Group:
                                                      deterministic=True)
         self.twin.step_async(np.clip(np.asarray(base_actions, dtype=np.float32), -1.0, 1.0))
         obs, rew, done, infos = self.venv.step(actions)
-        self._twin_obs, twin_rew, twin_done, _ = self.twin.step_wait()
+        self._twin_obs, twin_rew, twin_done, twin_infos = self.twin.step_wait()
         self._steps += 1
         twin_done = np.asarray(twin_done, dtype=bool)
         twin_rew = np.asarray(twin_rew, dtype=np.float32)
@@ -116,7 +122,36 @@ class _Group:
         subtract = np.where(alone, self._twin_rew, twin_rew)
         self._twin_start = twin_done.copy()
         self._twin_rew = twin_rew
-        return obs, np.asarray(rew, dtype=np.float32) - subtract, done, infos
+        paired = np.asarray(rew, dtype=np.float32) - subtract
+        if self.scale == "condition":
+            paired = self._scaled(paired, done, twin_done, alone, twin_rew, infos, twin_infos)
+        return obs, paired, done, infos
+
+    def _scaled(self, paired, done, twin_done, alone, twin_rew, infos, twin_infos):
+        """``paired_scale: condition``: the paired reward's non-termination part divided by the twin's running cost
+        per step on this condition, the termination penalties left as they are.
+
+        On the mixture the conditions' costs differ by three orders of magnitude (a 1 mm step against 4x the
+        roughness), so an unscaled return is the rough conditions' alone and a policy may add noise or oscillate
+        where the track is smooth; scaled, each step's reward is the share of the twin's cost the pod saved (1:
+        none left, 0: the twin's, as the suite's score per condition). The penalties stay unscaled so that an
+        early end still costs 50 per step left against at most about 1 per step of comfort gained."""
+        done = np.asarray(done, dtype=bool)
+
+        def penalty(ended, inf):
+            out = np.zeros(len(ended), dtype=np.float64)
+            for j in np.flatnonzero(ended):
+                out[j] = float(inf[j].get("reward_terms", {}).get("termination", 0.0)) if inf[j] else 0.0
+            return out
+
+        pen = penalty(done, infos) - np.where(alone, 0.0, penalty(twin_done, twin_infos))
+        twin_pen = penalty(twin_done, twin_infos)
+        ok = ~twin_done  # the twin's cost of the steps it ran whole (its ending step carries its penalty)
+        if ok.any():
+            m = float(np.mean(-(twin_rew[ok] - twin_pen[ok])))
+            self.twin_cost = m if self.twin_cost is None else self.twin_cost + self.COST_RATE * (m - self.twin_cost)
+        c = max(self.twin_cost if self.twin_cost is not None else 1.0, 1e-9)
+        return ((paired - pen) / c + pen).astype(np.float32)
 
     def close(self):
         self.venv.close()
@@ -157,14 +192,19 @@ class ConditionMixVecEnv(VecEnv):
         episodes until their group's ends (the difference is then noise, not a pairing). Exact up to a pod's
         early end; after it, the twin rewards its finished episode no longer subtracts (about 1 per step on
         nominal roughness) are small beside its penalty. Costs a second env and base per group.
+    scale
+        With ``paired`` or ``twin``: ``"condition"`` divides each pod's paired reward (its termination penalties
+        aside) by its twin's running cost per step in that condition (:meth:`_Group._scaled`), so every
+        condition weighs the same in the return; None (default) leaves it as it is.
     """
 
     paired = False  # (a mixture pickled before the pairing existed resumes unpaired)
     twin = None
+    scale = None
 
     def __init__(self, env_id: str, env_kwargs: dict, conditions: list[dict], n_envs: int, group_size: int = 8,
                  seed: int = 0, residual: tuple | None = None, weights=None, paired: bool = False,
-                 twin: str | None = None):
+                 twin: str | None = None, scale: str | None = None):
         if group_size < 1 or n_envs % group_size:
             raise ValueError(f"n_envs ({n_envs}) must be a positive multiple of the group size ({group_size})")
         if not conditions:
@@ -180,6 +220,11 @@ class ConditionMixVecEnv(VecEnv):
             raise ValueError("twin: for an agent without a residual (a residual's twin is its base: paired)")
         self.paired = bool(paired)
         self.twin = twin
+        if scale not in (None, "condition"):
+            raise ValueError(f"scale: None or 'condition', got {scale!r}")
+        if scale is not None and not (paired or twin is not None):
+            raise ValueError("scale: scales a paired reward (paired or twin)")
+        self.scale = scale
         w = np.ones(len(conditions)) if weights is None else np.asarray(weights, dtype=float)
         if w.shape != (len(conditions),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
             raise ValueError(f"weights must be {len(conditions)} non-negative numbers, not all 0; got {weights!r}")
@@ -212,7 +257,7 @@ class ConditionMixVecEnv(VecEnv):
     def _take(self, k: int) -> _Group:
         free = self._pool.setdefault(k, [])
         return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual, self.paired,
-                                                  getattr(self, "twin", None))
+                                                  getattr(self, "twin", None), getattr(self, "scale", None))
 
     def _give(self, k: int, g: _Group) -> None:
         self._pool.setdefault(k, []).append(g)

@@ -86,6 +86,9 @@ TRAINING_KEYS: dict[str, Any] = {
     # without a residual, on conditions: the reward is the pod's minus a twin pod's running this controller (e.g.
     # "passive") on the same seed: a control variate that needs no base controller (agents.conditions, twin)
     "paired_twin": None,
+    # with a paired reward (residual_paired_reward or paired_twin): "condition" divides it by the twin's running
+    # cost per step in its condition, so that every condition weighs the same (agents.conditions, scale)
+    "paired_scale": None,
     "env_kwargs": {},  # passed to the env (gym.make); may hold max_episode_steps
     # train on a mixture: "suite:standard" or a list of env-argument dicts over env_kwargs (agents.conditions)
     "conditions": None,
@@ -355,6 +358,10 @@ def validate_hyperparams(algo: str, hp: dict, sources: dict | str | None = None)
             _fail(sources, "residual_paired_reward", "residual_paired_reward: needs residual: true and conditions "
                                                      "(the twin pods of a condition mixture run the residual's base "
                                                      "alone)")
+    if hp.get("paired_scale") is not None and not (hp.get("paired_twin") is not None
+                                                   or hp.get("residual_paired_reward")):
+        _fail(sources, "paired_scale", "paired_scale: scales a paired reward: needs paired_twin or "
+                                       "residual_paired_reward")
     if hp.get("condition_weights") is not None:
         n = len(hp["conditions"]) if hp.get("conditions") else 0
         if not n:

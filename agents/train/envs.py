@@ -137,7 +137,8 @@ def make_train_env(algo: str, env_id: str, hp: dict, seed: int, vecnormalize_pat
             venv = ConditionMixVecEnv(env_id, env_kwargs, hp["conditions"], n_envs=n_envs, group_size=group,
                                       seed=seed, residual=residual, weights=hp.get("condition_weights"),
                                       paired=bool(hp.get("residual_paired_reward")),
-                                      twin=None if hp["residual"] else hp.get("paired_twin"))
+                                      twin=None if hp["residual"] else hp.get("paired_twin"),
+                                      scale=hp.get("paired_scale"))
         except (TypeError, ValueError) as e:
             raise CLIError(f"conditions: {e}") from None
         venv = VecMonitor(venv)

@@ -79,6 +79,51 @@ def test_passive_twin_reward_is_the_gain_over_passive_on_the_same_track():
                            twin="passive")
 
 
+def test_condition_scaled_reward_is_the_paired_gain_over_the_twins_running_cost():
+    """paired_scale "condition": each step's paired reward divided by the exponential mean of the passive twin's
+    cost per pod-step, computed independently here from unpaired rollouts; an early end's penalty unscaled."""
+    conds = [{"speed_m_s": 100.0}]
+    kw = dict(SHORT, observe="sensors")
+    rng = np.random.default_rng(2)
+
+    def run(actions, twin, scale=None):
+        m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=2, group_size=2, seed=5, twin=twin,
+                               scale=scale)
+        m.reset()
+        out = [(m.step_async(a), m.step_wait()[1])[1] for a in actions]
+        m.close()
+        return np.array(out, dtype=np.float64)
+
+    shape = (15, 2, 4)  # within the 0.1 s episode (20 steps): no early end, no new episode
+    zero = np.zeros(shape, dtype=np.float32)
+    acts = np.clip(rng.normal(0.0, 0.3, shape), -1, 1).astype(np.float32)
+    own, passive = run(acts, None), run(zero, None)
+    cost, want = None, []
+    for k in range(shape[0]):
+        m = float(np.mean(-passive[k]))
+        cost = m if cost is None else cost + 1e-3 * (m - cost)
+        want.append((own[k] - passive[k]) / cost)
+    np.testing.assert_allclose(run(acts, "passive", "condition"), np.array(want), rtol=2e-4, atol=1e-6)
+    assert np.all(run(zero, "passive", "condition") == 0.0)
+    with pytest.raises(ValueError, match="scale"):
+        ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=2, group_size=2, scale="condition")
+    with pytest.raises(ValueError, match="scale"):
+        ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=2, group_size=2, twin="passive", scale="x")
+
+
+def test_paired_scale_config_needs_a_paired_reward(tmp_path):
+    bad = tmp_path / "bad.yml"
+    bad.write_text("residual: false\nresidual_paired_reward: false\nconditions: suite:standard\n"
+                   "paired_scale: condition\n")
+    with pytest.raises(ValueError, match="paired_scale"):
+        load_hyperparams("ppo", hyperloop_env.POD_ID, bad)
+    bad.write_text("paired_scale: everything\n")
+    with pytest.raises(ValueError, match="paired_scale"):
+        load_hyperparams("ppo", hyperloop_env.POD_ID, bad)
+    bad.write_text("residual: false\nresidual_paired_reward: false\npaired_twin: passive\npaired_scale: condition\n")
+    assert load_hyperparams("ppo", hyperloop_env.POD_ID, bad)["paired_scale"] == "condition"
+
+
 def test_curve_conditions_are_the_suites_over_the_run_env_kwargs():
     hp = load_hyperparams("ppo", hyperloop_env.POD_ID, METHODS["ppo_preview"].config)
     got = {name: (kw, sc) for name, kw, sc, base in curve_conditions(hyperloop_env.POD_ID, hp)}
