@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from hyperloop_env import plugins
 
-from . import mpc, preview_control
+from . import clairvoyant, mpc, preview_control
 from .controllers import CONTROLLERS, make_controller
 from .tuning import make_tuned_controller
 
@@ -52,6 +52,8 @@ def register() -> None:
     # the preview references: exact state plus 0.5 s of guideway preview (baselines.preview_control, baselines.mpc)
     preview_control.register()
     mpc.register()
+    # the clairvoyant controller of an episode, for the benchmark's --bound (baselines.clairvoyant)
+    clairvoyant.register()
 
 
 register()

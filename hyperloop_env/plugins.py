@@ -12,6 +12,10 @@ registry for, and the upper layers register themselves in it:
 * ``register_model_loader(loader, suffixes=...)``: ``loader(path, env_id=..., env_kwargs=...)``
   returns such a policy for a saved model file; ``suffixes`` (e.g. ``(".onnx",)``) are the
   file suffixes it loads (None: any), so a ``.zip`` and an ``.onnx`` reach different loaders.
+* ``register_clairvoyant(fn)``: ``fn(env_id, env_kwargs, scenario, seed)`` returns the
+  clairvoyant (hindsight) controller's result on that episode as a dict (``applies``, ``reason``,
+  ``wk_rms_m_s2``, …; ``baselines.clairvoyant.episode_clairvoyant``), so that the benchmark's
+  ``--bound`` reports the headroom to it without importing ``baselines``.
 
 The upper layers are found the way Gymnasium finds env plugins: through the
 entry-point group ``hyperloop_env.plugins`` (declared in ``pyproject.toml``; each
@@ -38,6 +42,8 @@ __all__ = [
     "make_controller",
     "load_model",
     "load_plugins",
+    "register_clairvoyant",
+    "clairvoyant_function",
 ]
 
 #: entry-point group whose modules register controllers and model loaders on import
@@ -65,6 +71,7 @@ class ControllerEntry:
 
 _CONTROLLERS: dict[str, ControllerEntry] = {}
 _MODEL_LOADERS: list[tuple[Callable[..., Any], tuple[str, ...] | None]] = []  # (loader, suffixes), newest first
+_CLAIRVOYANT: list[Callable[..., dict]] = []  # the newest first
 _loaded = False
 _load_errors: list[str] = []
 
@@ -101,6 +108,24 @@ def register_model_loader(loader: Callable[..., Any], suffixes=None) -> None:
             raise ValueError(f"suffixes must be file suffixes like '.zip', got {suffixes!r}")
     _MODEL_LOADERS[:] = [e for e in _MODEL_LOADERS if e[0] is not loader]
     _MODEL_LOADERS.insert(0, (loader, suffixes))
+
+
+def register_clairvoyant(fn: Callable[..., dict]) -> None:
+    """Register ``fn(env_id, env_kwargs, scenario, seed) -> dict``: the clairvoyant controller of one episode (the
+    newest registration is used). The dict has ``applies`` (bool), ``reason`` (why not, when it does not apply)
+    and, where it applies, ``wk_rms_m_s2`` (the Wk its replay on the env reached) and what else it reports."""
+    if not callable(fn):
+        raise TypeError(f"clairvoyant function must be callable, got {fn!r}")
+    _CLAIRVOYANT[:] = [f for f in _CLAIRVOYANT if f is not fn]
+    _CLAIRVOYANT.insert(0, fn)
+
+
+def clairvoyant_function() -> Callable[..., dict]:
+    """The registered clairvoyant function (:func:`register_clairvoyant`); ValueError if none is registered."""
+    load_plugins()
+    if not _CLAIRVOYANT:
+        raise ValueError(_missing("clairvoyant function"))
+    return _CLAIRVOYANT[0]
 
 
 def load_plugins() -> None:

@@ -129,8 +129,9 @@ def readme_text(rows, results, cfg, grid: str, figures=(), elapsed_s: float | No
     paths = transfer_paths()
     if missing:
         L.append("**Met by no controller (passive or reference) anywhere in the grid:** " + "; ".join(missing)
-                 + (". `clairvoyant` (a dissipative trajectory found with hindsight, replayed on the env) is listed "
-                    "beside them: what knowing the track could add." if "clairvoyant" in ctrls else "."))
+                 + (". `clairvoyant` (a hindsight controller: a plan of the track realised on the env in closed "
+                    "loop) is listed beside them: what knowing the track could add." if "clairvoyant" in ctrls
+                    else "."))
         L.append("")
     bound = [r for r in rows if r["controller"] == "clairvoyant_bound" and r["speed_m_s"] == NOMINAL.speed_m_s]
     if bound:
@@ -189,14 +190,36 @@ def readme_text(rows, results, cfg, grid: str, figures=(), elapsed_s: float | No
                  "`qp_status`): there the QP's actions are those of its last iterate, and their Wk, simulated on the "
                  "model, is what is reported (a value reached, not a certified optimum).")
         L.append("")
-    gaps = [(r["wk_rms_m_s2"], r["qp_wk_rms_m_s2"]) for r in rows if r["controller"] == "clairvoyant"]
+    gaps = [(r.get("open_loop_wk_rms_m_s2", math.nan), r["wk_rms_m_s2"], r["qp_wk_rms_m_s2"]) for r in rows
+            if r["controller"] == "clairvoyant"]
     if gaps:
-        rel = [a / b - 1 for a, b in gaps if b and math.isfinite(b)]
-        if rel:
-            L.append(f"Linearisation gap of the clairvoyant (sequential) QP: its force/damper sequence replayed open "
-                     f"loop on the nonlinear env gives a Wk {min(rel) * 100:+.1f} % to {max(rel) * 100:+.1f} % off the "
-                     f"QP's value (over {len(rel)} points).")
+        ol = [a / q - 1 for a, _, q in gaps if q and math.isfinite(q) and math.isfinite(a)]
+        cl = [c / q - 1 for _, c, q in gaps if q and math.isfinite(q) and math.isfinite(c)]
+        if cl:
+            L.append(f"Linearisation gap of the clairvoyant (sequential) QP over {len(cl)} points: its plan realised on "
+                     f"the nonlinear env in closed loop (the deviation feedback, the row's Wk) is "
+                     f"{min(cl) * 100:+.1f} % to {max(cl) * 100:+.1f} % off the QP's value"
+                     + (f"; replayed open loop, {min(ol) * 100:+.1f} % to {max(ol) * 100:+.1f} %" if ol else "") + ".")
             L.append("")
+    losses = []
+    for res in results:
+        if res.get("controller") != "clairvoyant":
+            continue
+        for q in (res.get("extra") or {}).get("qp", []):
+            for ref, w in (q.get("references_wk_rms_m_s2") or {}).items():
+                c = q.get("closed_loop_wk_rms_m_s2", math.nan)
+                if math.isfinite(c) and math.isfinite(w) and c > w:
+                    p = res["point"]
+                    losses.append(f"{p['force_limit_N'] / 1e3:g} kN / {p['bandwidth_hz']:g} Hz seed {q['seed']}: "
+                                  f"{c:.3g} against {ref} {w:.3g}")
+    if any(r["controller"] == "clairvoyant" for r in rows):
+        if losses:
+            L.append(f"**The clairvoyant is above a reference on the same track** at {len(losses)} (point, seed, "
+                     "reference): " + "; ".join(losses[:8]) + ".")
+        else:
+            L.append("The clairvoyant (closed-loop replay) is at or below every reference evaluated on the same track "
+                     "at every point where it ran.")
+        L.append("")
     from .study import monotonicity_violations
 
     viol = monotonicity_violations(rows)
@@ -218,10 +241,12 @@ def readme_text(rows, results, cfg, grid: str, figures=(), elapsed_s: float | No
     wall = sum(float(r.get("seconds", 0.0)) for r in results)
     L.append(f"The units took {cpu:.0f} s of CPU ({wall:.0f} s of wall-clock time summed over the units).")
     L.append("")
-    L.append("`clairvoyant` is a feasible dissipative trajectory found with hindsight (iterated QPs with the sign of "
-             "the damper's velocity fixed), replayed open loop on the nonlinear env: what knowing the track reaches "
-             "with this hardware, an upper estimate of the clairvoyant optimum; `clairvoyant_bound` (when run) is the "
-             "relaxed QP, a lower bound on the linear model (baselines/clairvoyant.py).")
+    L.append("`clairvoyant` is a hindsight controller: a feasible dissipative plan of the whole track (iterated QPs "
+             "with the sign of the damper's velocity fixed, started from the passive run's and the best reference's "
+             "signs) realised on the nonlinear env with an LQR feedback on the deviation from the plan (the best of a "
+             "few feedback gains, open loop included): what knowing the track reaches with this hardware, an upper "
+             "estimate of the clairvoyant optimum, not a bound; `clairvoyant_bound` (when run) is the relaxed QP, a "
+             "lower bound on the linear model up to OSQP's tolerance (baselines/clairvoyant.py).")
     if figures:
         L.append("")
         L.append("Figures: " + ", ".join(f"[{f}](figures/{f})" for f in figures) + ".")

@@ -65,6 +65,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="points.csv and README.md only")
     p.add_argument("--clairvoyant-everywhere", action="store_true",
                    help="the clairvoyant QPs at every point (default: the 150 m/s sizing plane only)")
+    p.add_argument("--clairvoyant-seeds", type=int, default=1,
+                   help="the clairvoyant on the first N of the held-out seeds (default 1: each costs 10-200 s of "
+                        "CPU per point; with N = all seeds its rows compare with the references' on the same tracks)")
+    p.add_argument("--clairvoyant-starts", choices=("best", "all", "passive"), default="best",
+                   help="the sequential QPs' starts besides the passive run's travel-rate signs: those of the "
+                        "reference with the lowest Wk on the track (best, default), of every reference (all: one "
+                        "more chain of QPs each), or none (passive)")
     return p
 
 
@@ -82,6 +89,8 @@ def parse(argv=None):
                          "use --backend local")
     if a.address and a.backend != "ray":
         parser.error("--address is for --backend ray")
+    if a.clairvoyant_seeds < 1:
+        parser.error(f"--clairvoyant-seeds must be >= 1, got {a.clairvoyant_seeds}")
     if a.workers is not None and a.workers < 1:
         parser.error(f"--workers must be >= 1, got {a.workers}")
     try:
@@ -98,7 +107,8 @@ def parse(argv=None):
     try:
         cfg = StudyConfig(seeds=tuple(seeds), episode_s=float(episode_s), controllers=tuple(controllers),
                           clairvoyant_iterations=base["iterations"], passive_grid=base["passive_grid"],
-                          tune=not a.no_tune, clairvoyant_everywhere=a.clairvoyant_everywhere)
+                          tune=not a.no_tune, clairvoyant_everywhere=a.clairvoyant_everywhere,
+                          clairvoyant_starts=a.clairvoyant_starts, clairvoyant_seeds=a.clairvoyant_seeds)
     except ValueError as e:
         parser.error(str(e))
     return parser, a, cfg

@@ -12,10 +12,16 @@ point's, and ``lqg`` is tuned for the point's configuration as the benchmark tun
   b_s (b_s inside the damper's [c_min, c_max], so the zero action stays passive), the best on
   TRAINING seeds whose episodes all ran to the end with the peak travel below 0.9 × the travel
   limit, then evaluated on the held-out seeds (it does not depend on the actuator);
-* ``clairvoyant`` and ``clairvoyant_bound`` — :mod:`baselines.clairvoyant` per held-out seed:
-  the feasible (sequential) QP, its metrics those of its open-loop replay on the nonlinear env
-  (``qp_wk_rms_m_s2`` the model's value beside them), and the relaxed lower bound, its metrics
-  those of the model's own accelerations (:func:`model_metrics`; no replay can apply it).
+* ``clairvoyant`` and ``clairvoyant_bound`` — :mod:`baselines.clairvoyant` per held-out seed
+  (the first ``clairvoyant_seeds``): the hindsight controller
+  (:func:`baselines.clairvoyant.hindsight_controller`: the sequential QPs from the passive run's
+  signs and from those of the reference with the lowest Wk on the same track, which the unit
+  evaluates itself; the plan realised on the nonlinear env in closed loop, the best of a few
+  deviation feedbacks, open loop included), its metrics those of that closed-loop replay
+  (``qp_wk_rms_m_s2`` the plan's value on the model, ``open_loop_wk_rms_m_s2`` the best plan
+  replayed open loop, and in the unit's extra the references' Wk on the same track); and the
+  relaxed lower bound, its metrics those of the model's own accelerations (:func:`model_metrics`;
+  no replay can apply it).
 
 Each unit's result is a JSON file ``units/<point>__<controller>.json`` written atomically; a rerun
 skips the units whose file is there (resumption), and ``points.csv`` is rewritten whole after each.
@@ -72,11 +78,16 @@ class StudyConfig:
     tune: bool = True
     clairvoyant_seeds: int = 1  # the first this many of ``seeds`` (each QP costs tens of seconds)
     clairvoyant_everywhere: bool = False  # False: only in the sizing plane (150 m/s, the nominal damper)
+    #: the sequential QPs' starts besides the passive run's signs: "best" (the travel-rate signs of the reference
+    #: with the lowest Wk on the track), "all" (every reference's), "passive" (none)
+    clairvoyant_starts: str = "best"
 
     def __post_init__(self):
         unknown = sorted(set(self.controllers) - set(ALL_CONTROLLERS))
         if unknown:
             raise ValueError(f"unknown controller(s) {unknown}; choose from {', '.join(ALL_CONTROLLERS)}")
+        if self.clairvoyant_starts not in ("best", "all", "passive"):
+            raise ValueError(f"clairvoyant_starts must be 'best', 'all' or 'passive', got {self.clairvoyant_starts!r}")
         if any(int(s) < EVAL_SEED_BASE for s in self.seeds):
             raise ValueError(f"the study's seeds are held out: each must be >= {EVAL_SEED_BASE:,}")
 
@@ -161,25 +172,48 @@ def _passive_best(p: HardwarePoint, cfg: StudyConfig):
 
 
 def _clairvoyant(p: HardwarePoint, cfg: StudyConfig, controller: str):
-    from baselines.clairvoyant import clairvoyant, episode_track, replay
+    from baselines.clairvoyant import clairvoyant, episode_track, hindsight_controller
+    from hyperloop_env.benchmark.engine import evaluate_pair
 
-    mode = "sequential" if controller == "clairvoyant" else "relaxed"
     kw = p.env_kwargs(cfg.episode_s)
     ms, per_seed = [], []
+    refs = [c for c in REFERENCES if c in cfg.controllers] if cfg.clairvoyant_starts != "passive" else []
     for s in cfg.seeds[: max(1, cfg.clairvoyant_seeds)]:
+        if controller == "clairvoyant":
+            # the references on this track (the benchmark's own path, as their units): their Wk beside the
+            # clairvoyant's, and the signs of their travel rate as starts of the sequential QPs
+            ref_wk, ref_rec = {}, {}
+            for r in refs:
+                rm, rr = evaluate_pair(r, r, POD_ID, kw, cfg.scenario, [s], None, in_worker=True)
+                ref_wk[r], ref_rec[r] = rm[0].wk_rms_m_s2, rr[0]
+            if cfg.clairvoyant_starts == "best" and ref_wk:
+                best = min(ref_wk, key=ref_wk.get)
+                ref_rec = {best: ref_rec[best]}
+            hc = hindsight_controller(POD_ID, kw, cfg.scenario, s, start_records=ref_rec,
+                                      iterations=cfg.clairvoyant_iterations, eps=1e-3)
+            res, m = hc["result"], hc["metrics"]
+            _, vehicle, _, dt, _, _ = episode_track(POD_ID, kw, cfg.scenario, s)
+            acc = np.diff(res.states @ _corner_velocity_rows(vehicle, res.states.shape[1]).T, axis=0) / dt
+            model_m = model_metrics(acc, dt, controller, s, cfg.scenario)
+            per_seed.append({"seed": int(s), "qp_wk_rms_m_s2": hc["qp_wk_rms_m_s2"],
+                             "best_qp_wk_rms_m_s2": hc["best_qp_wk_rms_m_s2"],
+                             "model_wk_rms_m_s2": model_m.wk_rms_m_s2,
+                             "open_loop_wk_rms_m_s2": hc["open_loop_wk_rms_m_s2"],
+                             "closed_loop_wk_rms_m_s2": m.wk_rms_m_s2, "start": hc["start"],
+                             "effort_weight": hc["effort"], "travel_weight": hc["travel_weight"],
+                             "references_wk_rms_m_s2": ref_wk, "replays": hc["replays"],
+                             "iterations": res.iterations, "history": res.history, "status": res.status,
+                             "starts": {k: {"qp_wk_rms_m_s2": v.wk_rms_m_s2, "iterations": v.iterations}
+                                        for k, v in (res.by_start or {}).items()}})
+            ms.append(m)
+            continue
         heights, vehicle, act, dt, travel, floor = episode_track(POD_ID, kw, cfg.scenario, s)
-        # the sequential QPs at OSQP's 1e-3: each iterate is a feasible trajectory whatever the tolerance (the replay
-        # measures it); the relaxed one at the module's default (its value is the bound)
-        res = clairvoyant(heights, vehicle, act, dt, mode=mode, iterations=cfg.clairvoyant_iterations,
-                          travel_limit_m=travel, gap_floor_m=floor, **({"eps": 1e-3} if mode == "sequential" else {}))
-        # the model's body accelerations (mean over each step) at the corners
+        # the relaxed QP at the module's default tolerance (its value is the bound); no env can apply it: its
+        # metrics are the model's own accelerations'
+        res = clairvoyant(heights, vehicle, act, dt, mode="relaxed", travel_limit_m=travel, gap_floor_m=floor)
         acc = np.diff(res.states @ _corner_velocity_rows(vehicle, res.states.shape[1]).T, axis=0) / dt
-        model_m = model_metrics(acc, dt, controller, s, cfg.scenario)
-        if mode == "sequential":
-            m = replay(res.actions, POD_ID, kw, cfg.scenario, s, controller)
-        else:
-            m = model_m
-        per_seed.append({"seed": int(s), "qp_wk_rms_m_s2": res.wk_rms_m_s2, "model_wk_rms_m_s2": model_m.wk_rms_m_s2,
+        m = model_metrics(acc, dt, controller, s, cfg.scenario)
+        per_seed.append({"seed": int(s), "qp_wk_rms_m_s2": res.wk_rms_m_s2, "model_wk_rms_m_s2": m.wk_rms_m_s2,
                          "iterations": res.iterations, "history": res.history, "status": res.status})
         ms.append(m)
     return ms, {"qp": per_seed}
@@ -303,6 +337,10 @@ def collect_rows(results: list[dict], points) -> list[dict]:
             qp = r["extra"].get("qp") if isinstance(r["extra"], dict) else None
             row["qp_wk_rms_m_s2"] = float(np.mean([x["qp_wk_rms_m_s2"] for x in qp])) if qp else math.nan
             row["qp_status"] = ";".join(sorted({x["status"] for x in qp})) if qp else ""
+            for k in ("open_loop_wk_rms_m_s2", "closed_loop_wk_rms_m_s2"):
+                vals = [x[k] for x in qp or () if k in x]
+                row[k] = float(np.mean(vals)) if vals else math.nan
+            row["clairvoyant_start"] = ";".join(sorted({str(x["start"]) for x in qp or () if "start" in x}))
             row["secondary_stiffness_N_per_m"] = r["extra"].get("secondary_stiffness_N_per_m", 8.125e5)
             row["secondary_damping_N_s_per_m"] = r["extra"].get("secondary_damping_N_s_per_m", 5.04e4)
             row["episode_s"] = r["episode_s"]

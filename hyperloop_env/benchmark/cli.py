@@ -99,6 +99,17 @@ def build_parser():
                    help="add each controller's and model's frequency response to report.md (python -m "
                         "hyperloop_env.analysis: stepped-sine transmissibility against UTACV, margins of the linear "
                         "ones; files in --out/analysis/; about a minute per controller, several for mpc)")
+    p.add_argument("--bound", action="store_true",
+                   help="add the clairvoyant of each evaluated episode (baselines.clairvoyant: the best controller "
+                        "found that knows the whole track in advance, a QP plan realised on the env in closed loop; "
+                        "feasible, NOT a certified lower bound) and each row's 'headroom to the bound' in report.md "
+                        "and metrics.json (with --suite, in leaderboard.md/.json). The pod with physical actuators at "
+                        "a constant speed only (elsewhere it says why not). Costs about 30 s of one core per 5 s "
+                        "episode at the default hardware, minutes with a 50 kN actuator; cached on disk (the user "
+                        "cache's clairvoyant/), so a rerun of the same episodes is free; --bound-seeds N limits it")
+    p.add_argument("--bound-seeds", type=bounded_int("--bound-seeds", MAX_SEEDS, "seeds for --bound"), default=None,
+                   help="with --bound: only the first N seeds of each scenario (suite: of each condition) get the "
+                        "clairvoyant (default: all); the headroom to it compares each row on those seeds")
     p.add_argument("--backend", choices=BACKENDS, default="serial",
                    help="serial (in-process, default), local (process pool) or ray: spread the (controller, "
                         "scenario) pairs over workers")
@@ -117,6 +128,8 @@ def main(argv=None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.bound_seeds is not None and not args.bound:
+        parser.error("--bound-seeds needs --bound")
     if args.suite is not None:
         return _main_suite(parser, args)
     for flag, value in (("--conditions", args.conditions), ("--seeds-per-condition", args.seeds_per_condition)):
@@ -178,13 +191,15 @@ def main(argv=None) -> int:
         res = run_benchmark(policies, args.env, env_kwargs, scenarios, args.seeds, args.out,
                             reference=reference, progress=not args.no_progress, backend=args.backend,
                             address=args.address, max_workers=args.workers, overwrite=args.overwrite,
-                            analysis=args.analysis)
+                            analysis=args.analysis, bound=args.bound, bound_seeds=args.bound_seeds)
     except OutputDirError as e:
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2
     except ValueError as e:
         parser.error(str(e))
-    print(f"benchmark: {len(res['rows'])} episodes in {res['meta']['elapsed_s']:.1f} s; "
+    bound = (f", the clairvoyant (--bound) in {res['meta']['bound_elapsed_s']:.0f} s"
+             if "bound_elapsed_s" in res["meta"] else "")
+    print(f"benchmark: {len(res['rows'])} episodes in {res['meta']['elapsed_s']:.1f} s{bound}; "
           f"wrote {Path(args.out).resolve()}/report.md, metrics.json, metrics.csv")
     return 0
 
@@ -304,7 +319,8 @@ def _main_suite(parser, args) -> int:
         board = suite_mod.run_suite(s, controllers, models, backend=args.backend, address=args.address,
                                     max_workers=args.workers, out_dir=args.out, overwrite=args.overwrite,
                                     progress=not args.no_progress, bootstrap_reps=args.bootstrap_reps,
-                                    model_options=model_opts, model_facts=facts)
+                                    model_options=model_opts, model_facts=facts, bound=args.bound,
+                                    bound_seeds=args.bound_seeds)
     except OutputDirError as e:
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2

@@ -11,6 +11,10 @@ spreads the (controller, scenario) pairs over workers; each pair is the same
 :func:`~hyperloop_env.metrics.evaluation.rollout` as in the default serial loop, and the
 results are put back in the serial order, so metrics.json (but for ``elapsed_s``)
 and the report are the same (see docs/distributed.md).
+
+``--bound`` (:func:`clairvoyant_per_seed`) adds the clairvoyant controller of each evaluated episode, through
+:func:`hyperloop_env.plugins.clairvoyant_function` (``baselines.clairvoyant`` registers it; this package does not
+import it): metrics.json's ``meta["bound"]`` and report.md's "headroom to the bound".
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from hyperloop_env import POD_ID, plugins
+from hyperloop_env.benchmark.report import bound_summary
 from hyperloop_env.benchmark.writer import write_benchmark_files
 from hyperloop_env.envs.core import SCENARIOS
 from hyperloop_env.metrics.evaluation import EVAL_SEED_BASE, episode_metrics, parse_seed_spec, rollout, summarize
@@ -105,7 +110,7 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
                   seeds=None, out_dir=None, reference: str | None = "passive", progress: bool = True,
                   curve=None, backend: str = "serial", address: str | None = None,
                   max_workers: int | None = None, overwrite: bool = False, extra_meta: dict | None = None,
-                  analysis: bool = False) -> dict:
+                  analysis: bool = False, bound: bool = False, bound_seeds: int | None = None) -> dict:
     """Evaluate each policy on scenarios x seeds; write the report to ``out_dir`` (if given).
 
     ``policies`` maps a name to anything with ``predict`` (or to a baseline name
@@ -125,6 +130,10 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
 
     ``extra_meta``: entries added to the report's meta, e.g. ``seeds_disjoint_from_training``
     from a caller that knows the training seeds (the report's seed sentence reads it).
+
+    ``bound``: also the clairvoyant of each scenario's first ``bound_seeds`` seeds (all: None), in this process
+    (:func:`clairvoyant_per_seed`; about a minute per 5 s episode at the default hardware, cached on disk), into
+    ``meta["bound"]`` and report.md's "headroom to the bound".
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
@@ -135,8 +144,13 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
     if reference is not None and reference not in policies:
         raise ValueError(f"reference {reference!r} is not among the controllers evaluated ({', '.join(policies)}); "
                          "pass one of them or None")
+    if bound_seeds is not None and (not isinstance(bound_seeds, int) or bound_seeds < 1):
+        raise ValueError(f"bound_seeds must be an integer >= 1 or None, got {bound_seeds!r}")
+    if bound:
+        plugins.clairvoyant_function()  # ValueError now, before the work, when nothing registered one
     args = (policies, env_id, env_kwargs, scenarios, seeds)
-    rest = (reference, progress, curve, backend, address, max_workers, dict(extra_meta or {}), analysis)
+    rest = (reference, progress, curve, backend, address, max_workers, dict(extra_meta or {}), analysis,
+            (bound_seeds or 0) if bound else None)
     if out_dir is None or isinstance(out_dir, OutputDir):
         return _run_benchmark(*args, out_dir, *rest)
     with OutputDir(out_dir, "benchmark", overwrite=overwrite) as od:
@@ -144,7 +158,7 @@ def run_benchmark(policies: dict, env_id: str = POD_ID, env_kwargs: dict | None 
 
 
 def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, reference, progress, curve, backend,
-                   address, max_workers, extra_meta, analysis=False) -> dict:
+                   address, max_workers, extra_meta, analysis=False, bound_seeds=None) -> dict:
     env_kwargs = dict(env_kwargs or {})
     seeds = list(seeds if seeds is not None else range(EVAL_SEED_BASE, EVAL_SEED_BASE + 5))
     scenarios = list(scenarios)
@@ -181,6 +195,11 @@ def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, referenc
             "observations": {name: observation_label(pol, env_kwargs) for name, pol in policies.items()},
             "out_of_distribution": ood,
             "seeds": seeds, "reference": ref, "elapsed_s": elapsed, **extra_meta}
+    if bound_seeds is not None:  # 0: every seed
+        t1 = time.perf_counter()
+        meta["bound"] = {sc: bound_summary(clairvoyant_per_seed(env_id, env_kwargs, sc, seeds[:bound_seeds or None]),
+                                           metrics, sc, list(built)) for sc in scenarios}
+        meta["bound_elapsed_s"] = time.perf_counter() - t1
     result = {"meta": meta, "summary": summary, "rows": [m.row() for m in metrics]}
     if out is not None:
         extra = None
@@ -192,6 +211,21 @@ def _run_benchmark(policies, env_id, env_kwargs, scenarios, seeds, out, referenc
             extra = lambda d: write_analysis(pols, env_id, env_kwargs, d).markdown  # noqa: E731
         out.stage(lambda d: write_benchmark_files(d, result, metrics, records, curve, analysis=extra))
     return result
+
+
+def clairvoyant_per_seed(env_id: str, env_kwargs: dict, scenario: str, seeds) -> list[dict]:
+    """The registered clairvoyant (:func:`hyperloop_env.plugins.clairvoyant_function`) of each seed's episode: a list
+    of its dicts (``applies``, ``reason``, ``seed``, ``wk_rms_m_s2``, ...); it stops at the first episode it does
+    not apply to (the env, not the seed, decides that)."""
+    fn = plugins.clairvoyant_function()
+    out = []
+    for s in seeds:
+        r = dict(fn(env_id, dict(env_kwargs or {}), scenario, int(s)))
+        r.setdefault("seed", int(s))
+        out.append(r)
+        if not r.get("applies"):
+            break
+    return out
 
 
 def out_of_distribution(policies: dict, env_id: str, env_kwargs: dict, scenarios) -> dict:

@@ -92,8 +92,11 @@ def _method_figures(table: dict, metrics, runs: dict) -> tuple[dict, dict, dict]
 
 def build(suite, table: dict, agg: dict, prof: dict, metrics, ood: dict | None = None, elapsed_s: float = math.nan,
           backend: str = "serial", models: dict | None = None, model_labels: dict | None = None,
-          runs: dict | None = None) -> dict:
+          runs: dict | None = None, bound: dict | None = None) -> dict:
     """The leaderboard as a JSON-able dict (rows sorted by IQM score, best first).
+
+    ``bound``: ``{condition: bound_summary(...)}`` (:func:`hyperloop_env.benchmark.report.bound_summary`, the
+    suite's ``--bound``): the clairvoyant's Wk per condition and each row's headroom to it, as ``board["bound"]``.
 
     ``runs``: the training runs (:func:`hyperloop_env.benchmark.suite.run_suite` computes it):
     ``{"runs": {row: [controller label of each run]}, "models": {row: [ModelRun records]},
@@ -186,6 +189,8 @@ def build(suite, table: dict, agg: dict, prof: dict, metrics, ood: dict | None =
         "backend": backend,
     }
     board["power"] = _power_summary(metrics, run_map)
+    if bound is not None:
+        board["bound"] = bound
     board["finding"] = finding(board)
     return board
 
@@ -437,6 +442,7 @@ def markdown(board: dict, figures: dict) -> str:
         i = board["score"]["conditions"][c]
         cells = [_sig(wk.get(r["controller"], {}).get(c)) for r in rows]
         L.append(f"| {c} | {_sig(i['zero'])} | {i['best_reference']} {_sig(i['best'])} | " + " | ".join(cells) + " |")
+    L += _bound_markdown(board, rows, conds)
     power = board.get("power") or {}
     if power:
         L += ["", "## Power and energy (the pod, both corners; mean over every episode of the suite)", "",
@@ -477,6 +483,36 @@ def markdown(board: dict, figures: dict) -> str:
           f"Ran in {board['elapsed_s']:.0f} s on the {board['backend']} backend. Per-condition details, PSDs and "
           "time responses: [report.md](report.md).", ""]
     return "\n".join(L)
+
+
+def _bound_markdown(board: dict, rows, conds) -> list[str]:
+    """The "headroom to the bound" table of ``--bound`` (empty without it): per condition the clairvoyant's Wk and
+    each row's mean Wk on the same seeds over it."""
+    bound = board.get("bound")
+    if not bound:
+        return []
+    shown = {r["controller"]: r.get("run_labels", [r["controller"]])[0] for r in rows}
+    what = ("The clairvoyant is the best controller found that knows the whole track in advance (a plan of each "
+            "episode by iterated QPs on the linearised pod, realised on the env with a feedback on the deviation "
+            "from it; baselines/clairvoyant.py): feasible, **not a certified lower bound**. Each cell: the row's "
+            "mean Wk on the clairvoyant's seeds over the clairvoyant's (1 = as good as hindsight found; a row of "
+            "several runs: its first run).")
+    L = ["", "## Headroom to the bound (`--bound`)", "", what, "",
+         "| condition | clairvoyant Wk [m/s²] (seeds) | " + " | ".join(r["controller"] for r in rows) + " |",
+         "|---|---|" + "---|" * len(rows)]
+    for c in conds:
+        b = bound.get(c) or {}
+        if not b.get("applies"):
+            L.append(f"| {c} | does not apply: {b.get('reason', 'not computed')} | " + " | ".join("–" for _ in rows)
+                     + " |")
+            continue
+        cells = []
+        for r in rows:
+            h = b["headroom"].get(shown[r["controller"]])
+            cells.append("–" if h is None or not math.isfinite(h) else f"{h:.2f}")
+        early = f", {b['ended_early']} ended early" if b.get("ended_early") else ""
+        L.append(f"| {c} | {_sig(b['wk_rms_m_s2'])} ({len(b['seeds'])}{early}) | " + " | ".join(cells) + " |")
+    return L
 
 
 def _runs_markdown(board: dict) -> list[str]:
@@ -622,7 +658,8 @@ def write(d: Path, board: dict, metrics, records) -> None:
                                                                                     ["conditions"] for s in c["seeds"]}),
                        "reference": zero, "elapsed_s": board["elapsed_s"],
                        "seeds_per_scenario": len(board["suite"]["conditions"][0]["seeds"]),
-                       "observations": {shown[r["controller"]]: r["observes"] for r in board["rows"]}},
+                       "observations": {shown[r["controller"]]: r["observes"] for r in board["rows"]},
+                       **({"bound": board["bound"]} if board.get("bound") else {})},
               "summary": summarize(report_metrics, reference=zero), "rows": []}
     result["rows"] = [m.row() for m in metrics]
     write_benchmark_files(d, result, report_metrics, [r for r in records if r.controller in keep], None)

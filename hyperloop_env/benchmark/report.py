@@ -418,25 +418,39 @@ def summary_table_lines(summary: dict, meta: dict, reference: str | None) -> lis
 
 
 def metrics_table_lines(summary: dict, meta: dict, scenario: str, reference: str | None) -> list[str]:
-    """The full table of one scenario: every metric of :data:`TABLE_COLUMNS`, then the paired differences."""
+    """The full table of one scenario: every metric of :data:`TABLE_COLUMNS`, then the paired differences; with a
+    clairvoyant for the scenario (``meta["bound"][scenario]``, :func:`bound_summary`) a "headroom to the bound"
+    column beside the headroom to the best found, and the clairvoyant's row (its Wk RMS only)."""
     observations = meta.get("observations", {})
     best = best_reference(summary, meta["controllers"], scenario)
-    hdr = "| controller | observes | ended early | headroom | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " |"
+    bound = (meta.get("bound") or {}).get(scenario)
+    has_bound = bool(bound and bound.get("applies"))
+    hdr = ("| controller | observes | ended early | headroom | " + ("headroom to the bound | " if has_bound else "")
+           + " | ".join(c[1] for c in TABLE_COLUMNS) + " |")
     deltas = DELTA_COLUMNS if reference else ()
     hdr += "".join(f" {label} vs {reference} |" for _, label in deltas)
-    lines = [hdr, "|" + "---|" * (4 + len(TABLE_COLUMNS) + len(deltas))]
+    lines = [hdr, "|" + "---|" * (4 + has_bound + len(TABLE_COLUMNS) + len(deltas))]
     for ctrl in meta["controllers"]:
         e = summary.get(ctrl, {}).get(scenario)
         if e is None:
             continue
         wk = e["wk_rms_m_s2"]["mean"]
         head = f"{wk / best[1]:.2f}" if best is not None and math.isfinite(wk) and best[1] > 0 else "n/a"
+        if has_bound:
+            hb = bound["headroom"].get(ctrl)
+            head += f" | {hb:.2f}" if hb is not None and math.isfinite(hb) else " | n/a"
         row = (f"| {ctrl} | {observations.get(ctrl, '?')} | {episodes_ended_early(e)}/{e['n_seeds']} | {head} | "
                + " | ".join(format_entry(e, k, s) for k, _, s in TABLE_COLUMNS) + " |")
         for key, _ in deltas:
             d = e.get(f"vs_{reference}", {}).get(key)
             row += (f" {100 * d['relative_difference']:+.1f} % |" if d else " — |")
         lines.append(row)
+    if has_bound:
+        cells = [_sig_or_na(bound["wk_rms_m_s2"])] + ["—"] * (len(TABLE_COLUMNS) - 1)
+        hb = bound["wk_rms_m_s2"] / best[1] if best is not None and best[1] > 0 else math.nan
+        lines.append(f"| {CLAIRVOYANT_LABEL} | exact state, the whole track | {bound['ended_early']}/"
+                     f"{len(bound['seeds'])} | {'n/a' if not math.isfinite(hb) else f'{hb:.2f}'} | 1.00 | "
+                     + " | ".join(cells) + " |" + " — |" * len(deltas))
     return lines
 
 
@@ -492,6 +506,66 @@ def best_reference(summary: dict, controllers, scenario: str):
             best = (ctrl, wk)
     return best
 
+#: what the report calls the clairvoyant row: the best hindsight controller found, not a certified bound
+CLAIRVOYANT_LABEL = "clairvoyant (hindsight)"
+
+
+def bound_summary(per_seed: list[dict], metrics, scenario: str, controllers) -> dict:
+    """The clairvoyant of one scenario (or suite condition) from its per-episode results, and every controller's
+    headroom to it.
+
+    ``per_seed``: what :func:`hyperloop_env.plugins.clairvoyant_function` returned for each seed (``applies``,
+    ``reason``, ``seed``, ``wk_rms_m_s2``, ...); ``metrics``: the evaluator's per-episode metrics (their
+    ``scenario`` the label ``scenario``). Returns ``{"applies", "reason", "seeds", "wk_rms_m_s2" (mean over the
+    seeds), "qp_wk_rms_m_s2", "open_loop_wk_rms_m_s2", "ended_early", "seconds", "headroom": {controller: mean Wk on
+    the same seeds / the clairvoyant's mean}}``; where it does not apply, ``applies`` False and the reason.
+    """
+    per_seed = list(per_seed)
+    if not per_seed or not all(r.get("applies") for r in per_seed):
+        why = next((r.get("reason", "") for r in per_seed if not r.get("applies")), "no episode")
+        return {"applies": False, "reason": why}
+    seeds = [int(r["seed"]) for r in per_seed]
+    wk = float(np.mean([r["wk_rms_m_s2"] for r in per_seed]))
+
+    def mean_of(key):
+        vals = [float(r.get(key, math.nan)) for r in per_seed]
+        return float(np.mean(vals)) if vals else math.nan
+
+    head = {}
+    for ctrl in controllers:
+        by_seed = {m.seed: m.wk_rms_m_s2 for m in metrics if m.controller == ctrl and m.scenario == scenario}
+        if all(s in by_seed for s in seeds) and wk > 0:
+            head[ctrl] = float(np.mean([by_seed[s] for s in seeds])) / wk
+    return {"applies": True, "reason": "", "seeds": seeds, "wk_rms_m_s2": wk,
+            "qp_wk_rms_m_s2": mean_of("qp_wk_rms_m_s2"), "open_loop_wk_rms_m_s2": mean_of("open_loop_wk_rms_m_s2"),
+            "ended_early": int(sum(r.get("termination", "time_limit") != "time_limit" for r in per_seed)),
+            "seconds": float(sum(float(r.get("seconds", 0.0)) for r in per_seed)), "headroom": head}
+
+
+def _sig_or_na(x) -> str:
+    return _significant(float(x)) if x is not None and math.isfinite(float(x)) else "n/a"
+
+
+def bound_lines(bound: dict | None) -> list[str]:
+    """The sentence of report.md's details on the clairvoyant of one scenario (empty without one)."""
+    if not bound:
+        return []
+    if not bound.get("applies"):
+        return [f"Clairvoyant (`--bound`): does not apply here: {bound.get('reason', '')}.", ""]
+    n = len(bound["seeds"])
+    early = f"; {bound['ended_early']} of its episodes ended early" if bound.get("ended_early") else ""
+    text = (f"Clairvoyant (`--bound`): Wk RMS **{_sig_or_na(bound['wk_rms_m_s2'])} m/s²** over {n} seed"
+            f"{'s' if n != 1 else ''} ({', '.join(map(str, bound['seeds'][:6]))}{'…' if n > 6 else ''}){early}: the "
+            "best controller found that knows the whole track in advance (a plan of the episode by iterated QPs on "
+            "the linearised pod, realised on this env with a feedback on the deviation from it; "
+            "baselines/clairvoyant.py). It is feasible, **not a certified lower bound**: a better hindsight "
+            "controller may exist (the certified relaxed bound is the hardware study's `clairvoyant_bound`, "
+            f"nearly vacuous). The plan's own value on the linear model: {_sig_or_na(bound['qp_wk_rms_m_s2'])} "
+            f"m/s². Headroom to the bound: each controller's Wk RMS on those seeds over the clairvoyant's (1 = as "
+            "good as hindsight found).")
+    return [text, ""]
+
+
 # --------------------------------------------------------------------------- Markdown
 
 
@@ -505,6 +579,8 @@ DEFINITIONS = (
     "UTACV ratio: worst PSD / criterion over 0.5–20 Hz (< 1 meets it); F_a at bound: the share "
     "of steps (and corners) whose actuator command is at its limit (|action| ≥ 0.999); "
     "headroom: each controller's Wk RMS over the lowest of the controllers with no episode ended early; "
+    "headroom to the bound (with `--bound`): its Wk RMS over the clairvoyant's on the same seeds, the clairvoyant "
+    "being the best hindsight controller found (feasible, not a certified lower bound); "
     "Δ: the paired relative difference to the reference on the same seeds; "
     "total cost and cost steps: sum of the env's safe-RL `info[\"cost\"]` and the number of steps with cost > 0 "
     "(n/a when the env provides no cost)."
@@ -566,6 +642,7 @@ def write_markdown(path: Path, summary: dict, meta: dict, figures: dict, referen
                          f"by `{name}` ({observations.get(name, 'observation not declared')}), with no episode ended "
                          "early. Headroom: each controller's Wk RMS over that figure (1 = the best found).")
             lines.append("")
+        lines += bound_lines((meta.get("bound") or {}).get(sc))
         lines += metrics_table_lines(summary, meta, sc, reference)
         lines.append("")
         for label, fig in figures.get(sc, {}).items():

@@ -51,17 +51,19 @@ import math
 import os
 from pathlib import Path
 
-from hyperloop_env import POD_ID
+from hyperloop_env import POD_ID, plugins
 from hyperloop_env.benchmark import leaderboard
 from hyperloop_env.benchmark.engine import (
     BACKENDS,
     ModelSpec,
+    clairvoyant_per_seed,
     load_model_policy,
     map_pairs,
     observation_label,
     progress_bar,
     run_record,
 )
+from hyperloop_env.benchmark.report import bound_summary
 from hyperloop_env.metrics import scores
 from hyperloop_env.utils.outdir import OutputDir
 
@@ -453,7 +455,7 @@ def _runs_of(models: dict) -> dict[str, list[str]]:
 def run_suite(suite: Suite, controllers, models: dict | None = None, backend: str = "serial",
               address: str | None = None, max_workers: int | None = None, out_dir=None, overwrite: bool = False,
               progress: bool = True, bootstrap_reps: int = 2000, model_options: dict | None = None,
-              model_facts: dict | None = None) -> dict:
+              model_facts: dict | None = None, bound: bool = False, bound_seeds: int | None = None) -> dict:
     """Every controller and model in every condition of ``suite``; scores, aggregates and the leaderboard.
 
     ``controllers``: baseline names (the suite's zero and references are added).
@@ -462,13 +464,17 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
     condition with that condition's env arguments (in the worker on the parallel backends);
     ``model_facts``: ``{row: [ModelRun of each run]}`` (:func:`inspect_run`) when the caller has them
     (else read here). ``out_dir``: where the leaderboard goes (checked before any work; see
-    :mod:`hyperloop_env.utils.outdir`). Returns the leaderboard dict.
+    :mod:`hyperloop_env.utils.outdir`). ``bound``: the clairvoyant of each condition's first ``bound_seeds`` seeds
+    (all: None; :func:`hyperloop_env.benchmark.engine.clairvoyant_per_seed`, in this process after the pairs) and
+    each row's headroom to it, in the leaderboard (``board["bound"]``) and its report. Returns the leaderboard dict.
     """
     import time
 
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     names = check_controllers(suite, controllers)
+    if bound:
+        plugins.clairvoyant_function()  # ValueError before the work when nothing registered one
     paths = _runs_of(dict(models or {}))
     for row in paths:
         if row in names:
@@ -531,8 +537,14 @@ def run_suite(suite: Suite, controllers, models: dict | None = None, backend: st
             "per_run": scores.per_run_aggregates(table, {row: runs[row] for row in paths}),
             "improvement": scores.improvement_probabilities(table, runs, list(several), reps=bootstrap_reps),
         }
+        bounds = None
+        if bound:
+            shown = [labels[0] for labels in runs.values()]
+            bounds = {c.name: bound_summary(clairvoyant_per_seed(suite.env_id, c.rollout_kwargs(), c.scenario,
+                                                                 list(c.seeds)[:bound_seeds or None]),
+                                            metrics, c.name, shown) for c in suite.conditions}
         board = leaderboard.build(suite, table, agg, prof, metrics, elapsed_s=elapsed, backend=backend,
-                                  runs=run_stats)
+                                  runs=run_stats, bound=bounds)
         if od is not None:
             od.stage(lambda d: leaderboard.write(d, board, metrics, records))
     return board

@@ -114,3 +114,63 @@ def test_bad_inputs():
 
     with pytest.raises(ValueError, match="physical"):
         clairvoyant_model(actuators=ActuatorParams(mode="ideal"))
+
+
+# --- the hindsight controller against the references on the same track (issue 23, point 5) -------------------------
+
+#: the tolerance of "the clairvoyant is at or below every reference": 2 % of the reference's Wk (the sequential
+#: QPs stop at OSQP's 1e-3 and their chain at rtol 1e-3; a genuine defeat, as the open-loop replay's at 50 kN
+#: before the closed loop, was 40 % and more)
+SANITY_RTOL = 0.02
+SANITY_POINTS = {"default": {}, "50kN_200Hz": {"physical_force_limit_N": 50_000.0, "bandwidth_hz": 200.0}}
+
+
+@pytest.mark.parametrize("point", sorted(SANITY_POINTS))
+def test_clairvoyant_is_below_every_reference_on_the_same_track(point, monkeypatch):
+    """The closed-loop-replayed clairvoyant (the sequential QPs from the passive run's and the best reference's
+    signs, realised on the nonlinear env with the deviation feedback) at or below lqg, preview_lqr and mpc on the
+    same 1 s track, at the default hardware and at 50 kN / 200 Hz; and the relaxed QP (the lower bound) below the
+    sequential one. Fails if the hindsight controller loses to a reference by more than SANITY_RTOL."""
+    import baselines  # noqa: F401
+    from baselines.clairvoyant import hindsight_controller
+    from hyperloop_env.benchmark.engine import evaluate_pair
+
+    monkeypatch.setenv("HYPERLOOP_ENV_LQR_AUTOTUNE", "0")  # lqg at its defaults: no tuning run inside a test
+    kw = {"episode_s": 1.0, "actuators": {"mode": "physical", **SANITY_POINTS[point]}}
+    wk, recs = {}, {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name in ("lqg", "preview_lqr", "mpc"):
+            ms, rr = evaluate_pair(name, name, POD_ID, kw, "roughness", [SEED], None)
+            assert ms[0].termination == "time_limit"
+            wk[name], recs[name] = ms[0].wk_rms_m_s2, rr[0]
+        best = min(wk, key=wk.get)
+        hc = hindsight_controller(POD_ID, kw, "roughness", SEED, start_records={best: recs[best]}, iterations=8)
+    m = hc["metrics"]
+    assert m.termination == "time_limit"
+    for name, w in wk.items():
+        assert m.wk_rms_m_s2 <= w * (1 + SANITY_RTOL), (point, m.wk_rms_m_s2, wk, hc["replays"])
+    heights, vehicle, act, dt, travel, floor = episode_track(POD_ID, kw, "roughness", SEED)
+    rel = clairvoyant(heights, vehicle, act, dt, mode="relaxed", travel_limit_m=travel, gap_floor_m=floor)
+    # the relaxed QP's own optimum (OSQP's objective): its actions simulated on the model drift from the QP's
+    # states over the horizon at OSQP's tolerance and are no bound there (baselines/clairvoyant.py)
+    assert rel.objective_wk_rms_m_s2 <= hc["best_qp_wk_rms_m_s2"], (rel.objective_wk_rms_m_s2,
+                                                                     hc["best_qp_wk_rms_m_s2"])
+
+
+def test_closed_loop_with_no_feedback_is_the_open_loop_replay(solutions, episode):
+    """The tracking replay's state from the observation is the model's (K = 0 leaves the plan's actions as they
+    are: the same episode as the open-loop replay), and the feedback closes the linearisation gap on this track."""
+    from baselines.clairvoyant import replay_closed_loop, tracking_gain
+
+    _, seq = solutions
+    _, vehicle, act, dt, *_ = episode
+    m = clairvoyant_model(vehicle, act, dt)
+    ol = replay(seq.actions, POD_ID, KW, "roughness", SEED, "open")
+    k0, _ = replay_closed_loop(seq, m, POD_ID, KW, "roughness", SEED, "k0", vehicle.spacing_m,
+                               act.damper_time_constant_s, K=np.zeros((2, m.n)))
+    assert k0.wk_rms_m_s2 == pytest.approx(ol.wk_rms_m_s2, rel=1e-6)
+    cl, _ = replay_closed_loop(seq, m, POD_ID, KW, "roughness", SEED, "cl", vehicle.spacing_m,
+                               act.damper_time_constant_s, K=tracking_gain(m, effort_weight=0.1, travel_weight=1.0))
+    assert cl.termination == "time_limit"
+    assert abs(cl.wk_rms_m_s2 / seq.wk_rms_m_s2 - 1) < 0.35
