@@ -13,12 +13,17 @@ Stages (``--stage``, default all, in this order; each one resumes what it finds 
   (``python -m hyperloop_env.benchmark --suite standard --model METHOD=GLOB``), into
   ``OUT/suite/``, and the per-run score table ``OUT/scores.csv``.
 
-One more stage runs only when named (it is not part of ``all``):
+Two more stages run only when named (they are not part of ``all``):
 
 * ``tune``: an optuna study per named method (:mod:`agents.rl_protocol.tuning`): ``--trials``
   trials of ``--tune-timesteps`` env steps each, scored on validation seeds (2,000,000 +) of the
   curve conditions, into ``WORK/tune/<method>/`` (resumable) and ``OUT/tuning/<method>/``
   (``trials.csv``, ``best.yml``, ``search_space.json``).
+* ``ship``: per named method with at least :data:`MIN_SHIP_RUNS` published runs, the run whose
+  learning curve ends highest (the IQM score of its last in-training evaluation, on the curves'
+  seeds 1,000,000 +: never the suite's) is copied with its record to
+  ``--ship-dir/<method>_<env>/`` (default ``agents/models``) beside ``ship.json``, which names the
+  criterion, every run's figure and the runs behind the claim. Fewer runs are refused.
 """
 
 from __future__ import annotations
@@ -28,12 +33,16 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ..sweep.plan import count_at_least
 from .methods import CURVE_CONDITIONS, DEFAULT_METHODS, METHODS, method_dir, parse_methods
 
 STAGES = ("train", "curves", "suite")
 #: stages run only when named
-EXTRA_STAGES = ("tune",)
+EXTRA_STAGES = ("tune", "ship")
+#: the training runs behind a policy that ships (issue 22: 10 for every policy that ships)
+MIN_SHIP_RUNS = 10
 #: the most tuning trials per method
 MAX_TRIALS = 1000
 #: the most training runs per method
@@ -55,7 +64,7 @@ def _stages(text: str) -> list[str]:
     if bad or not names:
         raise argparse.ArgumentTypeError(f"unknown stage(s) {', '.join(bad) or repr(text)}; choose from all, "
                                          f"{', '.join(STAGES + EXTRA_STAGES)}")
-    return [s for s in EXTRA_STAGES + STAGES if s in names]
+    return [s for s in ("tune", *STAGES, "ship") if s in names]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"training runs per method: training seeds 0 .. runs-1 (default 5, at most {MAX_RUNS})")
     p.add_argument("--stage", type=_stages, default=list(STAGES), help="all (default: "
                    + ", ".join(STAGES) + ") or some of: " + ", ".join(STAGES + EXTRA_STAGES)
-                   + " (tune runs only when named, before the others)")
+                   + " (tune and ship run only when named: tune first, ship last)")
     p.add_argument("--timesteps", default=None, help="env steps of every run (default: each method's config)")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="the sweep's backend (default local)")
     p.add_argument("--num-cpus", type=count_at_least(1), default=None,
@@ -84,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--stage tune: finished (complete or pruned) trials per method (default 12)")
     p.add_argument("--tune-timesteps", type=count_at_least(1000, 100_000_000), default=1_000_000,
                    help="--stage tune: env steps of each trial (default 1,000,000), evaluated at each quarter")
+    p.add_argument("--ship-dir", default="agents/models",
+                   help="--stage ship: where the chosen run goes, as <method>_<env>/ (default agents/models)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="--stage ship: replace a policy this command shipped before (only the files it listed)")
     p.add_argument("--conditions", default=None,
                    help="suite conditions, comma-separated (default all 19; fewer: a quicker check)")
     return p
@@ -226,6 +239,74 @@ def _tune(args, out: Path) -> int:
     return worst
 
 
+def _ship(args, out: Path) -> int:
+    import json
+
+    from hyperloop_env.benchmark.suite import load_suite
+    from hyperloop_env.utils.outdir import OutputDir, OutputDirError
+
+    from scipy.stats import trim_mean
+
+    from .curves import ANCHOR_FILE, anchors, read_curve, run_curve
+
+    suite = load_suite("standard")
+    conditions = [suite.condition(n) for n in CURVE_CONDITIONS]
+    worst = 0
+    for name in args.methods:
+        runs = [d for d in finished_runs(method_dir(out, name), published=True) if (d / "curve.csv").is_file()]
+        if len(runs) < MIN_SHIP_RUNS:
+            print(f"rl_protocol: ship {name}: {len(runs)} finished run(s) with a curve; a policy ships with at least "
+                  f"{MIN_SHIP_RUNS} behind it: nothing shipped", file=sys.stderr)
+            worst = max(worst, 1)
+            continue
+        curves = {d: read_curve(d / "curve.csv") for d in runs}
+        seeds = sorted({m.seed for c in curves.values() for eps in c.values() for m in eps})
+        if not (out / ANCHOR_FILE).is_file():
+            print(f"rl_protocol: ship {name}: computing the curves' anchors ({out / ANCHOR_FILE})", flush=True)
+        anchor_eps = anchors(out, suite.env_id, conditions, seeds, suite.zero, suite.references)
+        figures = {}
+        for d, c in curves.items():
+            scored = run_curve(c, anchor_eps, conditions, suite.zero, suite.references)
+            if scored:
+                last = max(scored)
+                figures[d] = (last, float(trim_mean(np.asarray(scored[last]["scores"]), 0.25)))
+        if len(figures) < MIN_SHIP_RUNS:
+            print(f"rl_protocol: ship {name}: only {len(figures)} run(s) have a complete evaluation: nothing shipped",
+                  file=sys.stderr)
+            worst = max(worst, 1)
+            continue
+        chosen = max(figures, key=lambda d: (figures[d][1], -runs.index(d)))
+        run_json = json.loads((chosen / "run.json").read_text())
+        env_short = str(run_json.get("env_id", suite.env_id)).split("/")[-1]
+        dest = Path(args.ship_dir) / f"{name}_{env_short}"
+        record = {"method": name, "description": METHODS[name].description, "chosen_run": chosen.name,
+                  "training_seed": run_json.get("seed"), "runs": len(runs),
+                  "criterion": "the highest IQM score of the last in-training evaluation (curve.csv: conditions "
+                               f"{', '.join(CURVE_CONDITIONS)} on seeds {', '.join(map(str, seeds))}; never the "
+                               "suite's seeds), ties to the lowest training seed",
+                  "per_run": {d.name: {"num_timesteps": figures[d][0], "curve_iqm": round(figures[d][1], 6)}
+                              for d in runs if d in figures},
+                  "records": str(method_dir(out, name)),
+                  "suite": str(out / "suite" / "leaderboard.md")}
+
+        def build(staging: Path, chosen=chosen, record=record):
+            for f in RECORD_FILES:
+                if (chosen / f).is_file():
+                    (staging / f).write_bytes((chosen / f).read_bytes())
+            (staging / "ship.json").write_text(json.dumps(record, indent=1) + "\n")
+
+        try:
+            with OutputDir(dest, "rl_protocol", overwrite=args.overwrite) as od:
+                od.stage(build)
+        except OutputDirError as e:
+            print(f"rl_protocol: ship {name}: {e}", file=sys.stderr)
+            worst = max(worst, 2)
+            continue
+        print(f"rl_protocol: ship {name}: {chosen.name} (curve IQM {figures[chosen][1]:.3f}, the best of "
+              f"{len(figures)} runs) -> {dest}", flush=True)
+    return worst
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -242,7 +323,8 @@ def main(argv=None) -> int:
     out = Path(args.out)
     rc = 0
     for stage in args.stage:
-        rc = max(rc, {"train": _train, "curves": _curves, "suite": _suite, "tune": _tune}[stage](args, out))
+        rc = max(rc, {"train": _train, "curves": _curves, "suite": _suite, "tune": _tune,
+                      "ship": _ship}[stage](args, out))
         if rc == 130:
             break
     return rc

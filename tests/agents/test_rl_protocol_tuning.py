@@ -137,3 +137,43 @@ def test_study_scores_prunes_resumes_and_writes_its_tables(tmp_path, monkeypatch
     with open(out / "tuning" / "ppo_preview" / "trials.csv") as f:
         states = [r["state"] for r in csv.DictReader(f)]
     assert states.count("FAIL") == 1 and len(states) == 10
+
+
+def _fake_run(d, seed, wk):
+    d.mkdir(parents=True)
+    (d / "model.zip").write_bytes(b"zip" + bytes([seed]))
+    (d / "run.json").write_text(f'{{"env_id": "{hyperloop_env.POD_ID}", "seed": {seed}}}')
+    rows = [",".join(CURVE_COLUMNS)]
+    for steps in (100, 200):
+        for c in CURVE_CONDITIONS:
+            for s in (1_000_000, 1_000_001):
+                rows.append(f"{steps},{c},{s},{wk if steps == 200 else 1.9},time_limit,2026-12-21T00:00:00")
+    (d / "curve.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_ship_takes_the_best_curve_of_ten_runs_and_refuses_fewer(tmp_path, capsys):
+    import json
+
+    from agents.rl_protocol.curves import anchors
+    from hyperloop_env.benchmark.suite import load_suite
+
+    out, ship = tmp_path / "o", tmp_path / "models"
+    out.mkdir()
+    suite = load_suite("standard")
+    anchors(out, suite.env_id, [suite.condition(n) for n in CURVE_CONDITIONS], [1_000_000, 1_000_001], suite.zero,
+            suite.references, evaluate=_fake_anchors)
+    wks = [1.5, 1.2, 1.8, 1.1, 1.6, 1.4, 1.3, 1.7, 1.25, 1.45]  # seed 3 ends best (score 2 - 1.1 = 0.9)
+    for seed, wk in enumerate(wks[:9]):
+        _fake_run(out / "runs" / "ppo_sensors" / f"ppo_seed{seed}", seed, wk)
+    argv = ["--stage", "ship", "--methods", "ppo_sensors", "--out", str(out), "--ship-dir", str(ship)]
+    assert protocol_main(argv) == 1
+    assert "at least 10" in capsys.readouterr().err and not ship.exists()
+    _fake_run(out / "runs" / "ppo_sensors" / "ppo_seed9", 9, wks[9])
+    assert protocol_main(argv) == 0
+    dest = ship / f"ppo_sensors_{hyperloop_env.POD_ID.split('/')[-1]}"
+    rec = json.loads((dest / "ship.json").read_text())
+    assert rec["chosen_run"] == "ppo_seed3" and rec["runs"] == 10 and rec["training_seed"] == 3
+    assert rec["per_run"]["ppo_seed3"]["curve_iqm"] == pytest.approx(0.9)
+    assert (dest / "model.zip").read_bytes() == b"zip\x03"
+    assert protocol_main(argv) == 2  # shipped before: replaced only with --overwrite
+    assert protocol_main([*argv, "--overwrite"]) == 0
