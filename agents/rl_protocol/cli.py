@@ -7,8 +7,9 @@ Stages (``--stage``, default all, in this order; each one resumes what it finds 
   ``WORK/runs/<method>/`` (:mod:`agents.sweep`: complete runs are skipped, a failed one retried),
   then every finished run's record (model, normalisation, config, run.json, curve.csv) is copied
   to ``OUT/runs/<method>/<run>/``: what the later stages read, and what the repository keeps.
-* ``curves``: every run's in-training evaluations (``curve.csv``) as suite scores, IQM over runs
-  per env-step count with a bootstrap band: ``OUT/curves.csv`` and ``OUT/curves.png``.
+* ``curves``: every published run's (of every method, whatever ``--methods`` names) in-training evaluations (``curve.csv``) as suite scores, IQM over runs
+  per env-step count with a bootstrap band: ``OUT/curves.csv`` and ``OUT/curves.png``; and what each
+  run cost (wall clock on one core, env-steps/s): ``OUT/runs.csv``.
 * ``suite``: the standard suite on every finished run, each method's runs one row
   (``python -m hyperloop_env.benchmark --suite standard --model METHOD=GLOB``), into
   ``OUT/suite/``, and the per-run score table ``OUT/scores.csv``.
@@ -103,7 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: the files of a finished run that are published (small: ~0.2 MB a run)
-RECORD_FILES = ("model.zip", "vecnormalize.pkl", "config.yml", "run.json", "curve.csv", "evaluations.csv")
+RECORD_FILES = ("model.zip", "vecnormalize.pkl", "config.yml", "run.json", "curve.csv", "evaluations.csv", "done.json")
+#: runs.csv: one row per published run: what it cost (done.json is the sweep's record of the run: its wall clock)
+RUN_COLUMNS = ["method", "run", "training_seed", "num_timesteps", "wall_s", "env_steps_per_s", "host", "started"]
 
 
 def _publish(work: Path, out: Path, name: str) -> int:
@@ -159,6 +162,34 @@ def finished_runs(runs: Path, published: bool = False) -> list[Path]:
                   else d.name)
 
 
+def write_run_table(out: Path, methods) -> int:
+    """``OUT/runs.csv`` (whole or not at all): each published run's training seed, env steps, wall clock (one core:
+    every run trains on one thread) and env-steps/s, from its run.json and the sweep's done.json. Returns the rows."""
+    import csv
+    import io
+    import json
+
+    from hyperloop_env.utils.io import atomic_write_text
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=RUN_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    n = 0
+    for name in methods:
+        for d in finished_runs(method_dir(out, name), published=True):
+            run = json.loads((d / "run.json").read_text())
+            done = json.loads((d / "done.json").read_text()) if (d / "done.json").is_file() else {}
+            steps, wall = run.get("num_timesteps"), done.get("elapsed_s")
+            w.writerow({"method": name, "run": d.name, "training_seed": run.get("seed"), "num_timesteps": steps,
+                        "wall_s": f"{wall:.1f}" if wall else "", "env_steps_per_s":
+                        f"{steps / wall:.0f}" if wall and steps else "", "host": done.get("host", ""),
+                        "started": done.get("started", "")})
+            n += 1
+    if n:
+        atomic_write_text(out / "runs.csv", buf.getvalue())
+    return n
+
+
 def _curves(args, out: Path) -> int:
     from hyperloop_env.benchmark.suite import load_suite
 
@@ -169,7 +200,8 @@ def _curves(args, out: Path) -> int:
     conditions = [suite.condition(n) for n in CURVE_CONDITIONS]
     seeds = None
     per_method: dict[str, dict] = {}
-    for name in args.methods:
+    # every method with published runs, whatever --methods names: curves.csv and runs.csv summarise OUT whole
+    for name in METHODS:
         per_run = {}
         for d in finished_runs(method_dir(out, name), published=True):
             if (d / "curve.csv").is_file():
@@ -191,6 +223,7 @@ def _curves(args, out: Path) -> int:
         print(f"rl_protocol: {name}: {len(curves)} run(s), {len(rows[name])} curve point(s)"
               + (f", last IQM {rows[name][-1]['iqm']:.3f}" if rows[name] else ""), flush=True)
     write_curves(out / "curves.csv", rows)
+    write_run_table(out, list(METHODS))
     levels = reference_levels(anchor_eps, conditions, suite.zero, suite.references)
     plot_curves(rows, out / "curves.png", conditions=[c.name for c in conditions], seeds=seeds, levels=levels)
     return 0

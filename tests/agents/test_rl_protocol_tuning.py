@@ -142,7 +142,8 @@ def test_study_scores_prunes_resumes_and_writes_its_tables(tmp_path, monkeypatch
 def _fake_run(d, seed, wk):
     d.mkdir(parents=True)
     (d / "model.zip").write_bytes(b"zip" + bytes([seed]))
-    (d / "run.json").write_text(f'{{"env_id": "{hyperloop_env.POD_ID}", "seed": {seed}}}')
+    (d / "run.json").write_text(f'{{"env_id": "{hyperloop_env.POD_ID}", "seed": {seed}, "num_timesteps": 3000}}')
+    (d / "done.json").write_text(f'{{"elapsed_s": {1.5 + seed}, "host": "h", "started": "2026-12-21T00:00:00"}}')
     rows = [",".join(CURVE_COLUMNS)]
     for steps in (100, 200):
         for c in CURVE_CONDITIONS:
@@ -177,3 +178,11 @@ def test_ship_takes_the_best_curve_of_ten_runs_and_refuses_fewer(tmp_path, capsy
     assert (dest / "model.zip").read_bytes() == b"zip\x03"
     assert protocol_main(argv) == 2  # shipped before: replaced only with --overwrite
     assert protocol_main([*argv, "--overwrite"]) == 0
+    # what each run cost: runs.csv from run.json and the sweep's done.json
+    from agents.rl_protocol.cli import write_run_table
+
+    assert write_run_table(out, list(METHODS)) == 10
+    with open(out / "runs.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["training_seed"] for r in rows] == [str(k) for k in range(10)]
+    assert rows[3]["wall_s"] == "4.5" and rows[3]["env_steps_per_s"] == "667"
