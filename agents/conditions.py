@@ -35,6 +35,10 @@ __all__ = ["ConditionMixVecEnv", "resolve_conditions", "TRAINING_SEED_LIMIT"]
 
 #: training episodes are seeded below this (evaluation seeds start at 1,000,000; suites use their own above)
 TRAINING_SEED_LIMIT = 1_000_000
+#: the training seed of paired_scale's calibration episode (one per condition, passive)
+CALIBRATION_SEED = 999_000
+#: paired_scale's floor on a condition's cost, as a fraction of the median over the conditions
+CALIBRATION_FLOOR = 1e-3
 
 
 def resolve_conditions(spec, where: str = "conditions") -> list[dict] | None:
@@ -64,10 +68,8 @@ class _Group:
     # defaults of the attributes added with the pairing: a training env pickled before it (a checkpoint's) resumes
     twin = twin_base = _twin_obs = _twin_start = _twin_rew = None
     _steps = 0
-    scale = None  # paired_scale: "condition" divides the paired comfort by the twin's running cost
-    twin_cost = None  # that running cost per pod-step (an exponential mean over the group's steps)
-    #: the running cost's weight of each new step: a time constant of about one 5 s episode
-    COST_RATE = 1e-3
+    scale = None  # paired_scale: "condition" divides the paired comfort by the condition's passive cost
+    cost = None  # that cost per pod-step (ConditionMixVecEnv.condition_cost: one calibration episode)
 
     def __init__(self, env_id, kwargs, group_size, residual, paired=False, twin=None, scale=None):
         from hyperloop_env.envs.sb3 import make_sb3_vec_env
@@ -127,15 +129,35 @@ class _Group:
             paired = self._scaled(paired, done, twin_done, alone, twin_rew, infos, twin_infos)
         return obs, paired, done, infos
 
+    def passive_cost(self, seed: int) -> float:
+        """The mean cost per pod-step (minus the reward, termination penalties aside) of the twins running passive
+        for one whole episode from ``seed``: the condition's scale for ``paired_scale``."""
+        n = self.twin.num_envs
+        self.twin.seed(seed)
+        self.twin.reset()
+        zeros = np.zeros((n,) + self.twin.action_space.shape, dtype=np.float32)
+        total, count = 0.0, 0
+        for _ in range(self.max_steps):
+            self.twin.step_async(zeros)
+            _, rew, done, infos = self.twin.step_wait()
+            rew = np.asarray(rew, dtype=np.float64)
+            for j in np.flatnonzero(done):
+                rew[j] -= float(infos[j].get("reward_terms", {}).get("termination", 0.0)) if infos[j] else 0.0
+            total += float(-rew.sum())
+            count += n
+        return total / count
+
     def _scaled(self, paired, done, twin_done, alone, twin_rew, infos, twin_infos):
-        """``paired_scale: condition``: the paired reward's non-termination part divided by the twin's running cost
-        per step on this condition, the termination penalties left as they are.
+        """``paired_scale: condition``: the paired reward's non-termination part divided by the condition's passive
+        cost per pod-step (:attr:`cost`, measured once per condition on a calibration episode), the termination
+        penalties left as they are.
 
         On the mixture the conditions' costs differ by three orders of magnitude (a 1 mm step against 4x the
         roughness), so an unscaled return is the rough conditions' alone and a policy may add noise or oscillate
-        where the track is smooth; scaled, each step's reward is the share of the twin's cost the pod saved (1:
-        none left, 0: the twin's, as the suite's score per condition). The penalties stay unscaled so that an
-        early end still costs 50 per step left against at most about 1 per step of comfort gained."""
+        where the track is smooth; scaled, an episode's mean reward per step is the share of passive's cost the
+        pod saved (1: none left, 0: passive's, as the suite's score per condition; single steps of a transient,
+        such as the 1 mm step, reach more). The penalties stay unscaled so that an early end still costs 50 per
+        step left against at most about 1 per step of comfort gained on average."""
         done = np.asarray(done, dtype=bool)
 
         def penalty(ended, inf):
@@ -145,13 +167,7 @@ class _Group:
             return out
 
         pen = penalty(done, infos) - np.where(alone, 0.0, penalty(twin_done, twin_infos))
-        twin_pen = penalty(twin_done, twin_infos)
-        ok = ~twin_done  # the twin's cost of the steps it ran whole (its ending step carries its penalty)
-        if ok.any():
-            m = float(np.mean(-(twin_rew[ok] - twin_pen[ok])))
-            self.twin_cost = m if self.twin_cost is None else self.twin_cost + self.COST_RATE * (m - self.twin_cost)
-        c = max(self.twin_cost if self.twin_cost is not None else 1.0, 1e-9)
-        return ((paired - pen) / c + pen).astype(np.float32)
+        return ((paired - pen) / self.cost + pen).astype(np.float32)
 
     def close(self):
         self.venv.close()
@@ -194,8 +210,9 @@ class ConditionMixVecEnv(VecEnv):
         nominal roughness) are small beside its penalty. Costs a second env and base per group.
     scale
         With ``paired`` or ``twin``: ``"condition"`` divides each pod's paired reward (its termination penalties
-        aside) by its twin's running cost per step in that condition (:meth:`_Group._scaled`), so every
-        condition weighs the same in the return; None (default) leaves it as it is.
+        aside) by that condition's passive cost per pod-step, measured once on a calibration episode
+        (:data:`CALIBRATION_SEED`, passive, ``condition_cost``; :meth:`_Group._scaled`), so every condition
+        weighs the same in the return; None (default) leaves it as it is.
     """
 
     paired = False  # (a mixture pickled before the pairing existed resumes unpaired)
@@ -245,6 +262,28 @@ class ConditionMixVecEnv(VecEnv):
                                  f"{g.venv.action_space}; condition 0 {obs_space}, {act_space}: a mixture needs "
                                  "the same observation and action in every condition")
             self._give(k, g)
+        # paired_scale: each condition's passive cost per pod-step on one calibration episode (a training seed)
+        self.condition_cost = None
+        if scale is not None:
+            costs = []
+            for k in range(len(self.kwargs)):
+                g = self._take(k)
+                c = g.passive_cost(CALIBRATION_SEED)
+                if not np.isfinite(c):
+                    raise ValueError(f"condition {k} {conditions[k]!r}: paired_scale: passive's cost per step on the "
+                                     f"calibration episode is {c!r}")
+                costs.append(c)
+                self._give(k, g)
+            # a floor: on a flat track passive costs ~1e-32 and there is nothing to gain; it weighs like the least
+            # of the others (1e-3 x their median: the standard suite's 1 mm step costs 4.6e-4 x its median)
+            floor = CALIBRATION_FLOOR * float(np.median(costs))
+            if not floor > 0.0:
+                raise ValueError("paired_scale: passive costs nothing on the calibration episodes of most conditions: "
+                                 "nothing to scale by")
+            self.condition_cost = [max(c, floor) for c in costs]
+            for k, lst in self._pool.items():
+                for g in lst:
+                    g.cost = self.condition_cost[k]
         self.render_mode = None  # the pods are not rendered (SB3's VecEnv asks before it starts)
         super().__init__(n_envs, obs_space, act_space)
         self.groups: list[tuple[int, _Group] | None] = [None] * self.n_groups
@@ -256,8 +295,12 @@ class ConditionMixVecEnv(VecEnv):
     # ------------------------------------------------------------------ pool
     def _take(self, k: int) -> _Group:
         free = self._pool.setdefault(k, [])
-        return free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual, self.paired,
-                                                  getattr(self, "twin", None), getattr(self, "scale", None))
+        g = free.pop() if free else _Group(self.env_id, self.kwargs[k], self.group_size, self.residual, self.paired,
+                                               getattr(self, "twin", None), getattr(self, "scale", None))
+        costs = getattr(self, "condition_cost", None)
+        if costs is not None:
+            g.cost = costs[k]
+        return g
 
     def _give(self, k: int, g: _Group) -> None:
         self._pool.setdefault(k, []).append(g)

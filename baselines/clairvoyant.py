@@ -806,9 +806,15 @@ def _cache_path(env_id, env_kwargs, scenario, seed):
 
     from .tuning import user_cache_path
 
+    # what the episode resolves to, not only what was asked: the track itself and the hardware and limits the env
+    # builds (a change of the env's defaults must not serve an old entry)
+    heights, vehicle, act, dt, travel, floor = episode_track(env_id, env_kwargs, scenario, seed)
+    resolved = {"track_sha256": hashlib.sha256(np.ascontiguousarray(heights, dtype=np.float64).tobytes()).hexdigest(),
+                "vehicle": repr(vehicle), "actuators": repr(act), "dt_s": float(dt), "travel_limit_m": travel,
+                "gap_floor_m": floor}
     ident = {"env_id": env_id, "env_kwargs": env_kwargs or {}, "scenario": scenario, "seed": int(seed),
              "version": EPISODE_CLAIRVOYANT_VERSION, "iterations": EPISODE_ITERATIONS,
-             "start": EPISODE_START_REFERENCE, "gains": REPLAY_GAINS}
+             "start": EPISODE_START_REFERENCE, "gains": REPLAY_GAINS, "resolved": resolved}
     text = json.dumps(ident, sort_keys=True, default=repr, separators=(",", ":"))
     key = hashlib.sha256(text.encode()).hexdigest()[:20]
     return Path(user_cache_path()).parent / "clairvoyant" / f"{key}.json"
@@ -822,7 +828,8 @@ def episode_clairvoyant(env_id: str, env_kwargs: dict | None, scenario: str, see
     deviation feedbacks of :data:`REPLAY_GAINS`. Returns ``{"applies", "reason", "wk_rms_m_s2" (the replay on the
     env: a feasible hindsight controller, not a certified bound), "qp_wk_rms_m_s2", "open_loop_wk_rms_m_s2",
     "termination", "start", "seconds"}``. Cached on disk (the user cache's ``clairvoyant/``, as
-    :mod:`baselines.tuning`'s) keyed by the env id, every env argument, the scenario, the seed and this procedure's
+    :mod:`baselines.tuning`'s) keyed by the env id, every env argument, the scenario, the seed, what they resolve to
+    (a hash of the episode's track, the vehicle, actuators, step and limits the env builds) and this procedure's
     settings; ``cache=False`` computes it anew (and does not store it).
     """
     import json

@@ -163,8 +163,10 @@ def finished_runs(runs: Path, published: bool = False) -> list[Path]:
 
 
 def write_run_table(out: Path, methods) -> int:
-    """``OUT/runs.csv`` (whole or not at all): each published run's training seed, env steps, wall clock (one core:
-    every run trains on one thread) and env-steps/s, from its run.json and the sweep's done.json. Returns the rows."""
+    """``OUT/runs.csv`` (whole or not at all): each published run's training seed, env steps, wall clock and
+    env-steps/s, from its run.json and the sweep's done.json. Every run trains on one thread, but the wall clock is
+    what the run took beside whatever else the machine ran then (``started`` says when): on this project's shared
+    2-core machine the same config spans 2,000–6,400 env-steps/s. Returns the rows."""
     import csv
     import io
     import json
@@ -265,7 +267,11 @@ def _tune(args, out: Path) -> int:
 
     worst = 0
     for name in args.methods:
-        rc = tune(name, Path(args.work), out, args.trials, args.tune_timesteps)
+        try:
+            rc = tune(name, Path(args.work), out, args.trials, args.tune_timesteps)
+        except ValueError as e:  # a study reopened with another budget: refused before any trial
+            print(f"rl_protocol: {e}", file=sys.stderr)
+            return 2
         worst = max(worst, rc)
         if rc == 130:
             return rc
@@ -292,6 +298,13 @@ def _ship(args, out: Path) -> int:
                   f"{MIN_SHIP_RUNS} behind it: nothing shipped", file=sys.stderr)
             worst = max(worst, 1)
             continue
+        dest = Path(args.ship_dir) / f"{name}_{suite.env_id.split('/')[-1]}"
+        try:  # before the anchors (minutes of reference rollouts when they are not cached)
+            OutputDir(dest, "rl_protocol", overwrite=args.overwrite).check()
+        except OutputDirError as e:
+            print(f"rl_protocol: ship {name}: {e}", file=sys.stderr)
+            worst = max(worst, 2)
+            continue
         curves = {d: read_curve(d / "curve.csv") for d in runs}
         seeds = sorted({m.seed for c in curves.values() for eps in c.values() for m in eps})
         if not (out / ANCHOR_FILE).is_file():
@@ -310,8 +323,6 @@ def _ship(args, out: Path) -> int:
             continue
         chosen = max(figures, key=lambda d: (figures[d][1], -runs.index(d)))
         run_json = json.loads((chosen / "run.json").read_text())
-        env_short = str(run_json.get("env_id", suite.env_id)).split("/")[-1]
-        dest = Path(args.ship_dir) / f"{name}_{env_short}"
         record = {"method": name, "description": METHODS[name].description, "chosen_run": chosen.name,
                   "training_seed": run_json.get("seed"), "runs": len(runs),
                   "criterion": "the highest IQM score of the last in-training evaluation (curve.csv: conditions "

@@ -184,7 +184,7 @@ def _train(run_parent: Path, config: Path, algo: str, log_path: Path, on_eval) -
     seen = 0
     with open(log_path, "a") as log:
         proc = subprocess.Popen(argv, cwd=root, env=env, stdin=subprocess.DEVNULL, stdout=log,
-                                stderr=subprocess.STDOUT)
+                                stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
         try:
             while True:
                 try:
@@ -201,6 +201,18 @@ def _train(run_parent: Path, config: Path, algo: str, log_path: Path, on_eval) -
                     return rc
         finally:
             _stop(proc)
+
+
+def _die_with_parent() -> None:
+    """In the trainer's process before exec (Linux): SIGTERM when the tuner dies, however it dies (a kill -9
+    included), as the sweep's launcher does; elsewhere nothing (the tuner's ``finally`` stops it)."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
 
 
 def _fmt(v):
@@ -229,6 +241,8 @@ def tune(method: str, work: Path, out: Path, trials: int, timesteps: int, eval_f
          seed: int = 0, evaluate=None) -> int:
     """Run (or resume) the optuna study of ``method`` until ``trials`` trials have finished. Returns 0, or 130 when
     interrupted. ``evaluate`` (tests) replaces the anchors' evaluator."""
+    import signal
+
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -254,22 +268,49 @@ def tune(method: str, work: Path, out: Path, trials: int, timesteps: int, eval_f
               "sampler": f"TPE (seed {seed}, {SAMPLER_STARTUP} random startup trials)",
               "pruner": f"median (after {PRUNER_STARTUP} finished trials, from the first evaluation)",
               "space": {k: {"kind": kind, "values": list(arg)} for k, (kind, arg) in space.items()}}
-    atomic_write_text(odir / "search_space.json", json.dumps(budget, indent=1))
-
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = JournalStorage(JournalFileBackend(str(tdir / "study.log")))
     study = optuna.create_study(study_name=method, storage=storage, direction="maximize", load_if_exists=True,
                                 sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=SAMPLER_STARTUP),
                                 pruner=optuna.pruners.MedianPruner(n_startup_trials=PRUNER_STARTUP,
                                                                    n_warmup_steps=0))
+    # a study is one budget: reopened with another (trials of other lengths, another space) it would compare
+    # unlike trials and prune on the wrong steps
+    fixed = {"timesteps_per_trial": int(timesteps), "eval_freq": eval_freq, "sampler_seed": int(seed),
+             "space": budget["space"]}
+    held = study.user_attrs.get("budget")
+    if held is None:
+        study.set_user_attr("budget", fixed)
+    elif held != fixed:
+        diff = ", ".join(f"{k} {held.get(k)!r} there, {fixed[k]!r} now" for k in fixed if held.get(k) != fixed[k])
+        raise ValueError(f"tune {method}: the study in {tdir} was run with another budget ({diff}); use another "
+                         "--work, or the same --tune-timesteps")
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         study.tell(t.number, state=TrialState.FAIL)  # the tuner stopped in the middle of it
         print(f"tune {method}: trial {t.number} was cut short by a stop: marked failed", flush=True)
+
+    atomic_write_text(odir / "search_space.json", json.dumps(budget, indent=1))
 
     def finished():
         return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED)))
 
     names = [c.name for c in conditions]
+
+    def on_term(signum, frame):  # a scheduler's SIGTERM: stop as Ctrl-C does (the trial is marked failed)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        return _loop(study, method, m, space, tdir, odir, trials, timesteps, eval_freq, anchor_eps, conditions,
+                     suite, names, finished)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _loop(study, method, m, space, tdir, odir, trials, timesteps, eval_freq, anchor_eps, conditions, suite, names,
+          finished) -> int:
+    from optuna.trial import TrialState
+
     while finished() < trials:
         trial = study.ask()
         values = sample_overrides(trial, space)

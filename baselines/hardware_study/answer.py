@@ -212,13 +212,18 @@ def readme_text(rows, results, cfg, grid: str, figures=(), elapsed_s: float | No
                     p = res["point"]
                     losses.append(f"{p['force_limit_N'] / 1e3:g} kN / {p['bandwidth_hz']:g} Hz seed {q['seed']}: "
                                   f"{c:.3g} against {ref} {w:.3g}")
+    compared = sum(len(q.get("references_wk_rms_m_s2") or {}) for res in results if res.get("controller") ==
+                   "clairvoyant" for q in (res.get("extra") or {}).get("qp", []))
     if any(r["controller"] == "clairvoyant" for r in rows):
-        if losses:
+        if not compared:
+            L.append("The clairvoyant was compared with no reference on the same track (none was evaluated in its "
+                     "units: `--clairvoyant-starts passive`, or no reference among the controllers).")
+        elif losses:
             L.append(f"**The clairvoyant is above a reference on the same track** at {len(losses)} (point, seed, "
                      "reference): " + "; ".join(losses[:8]) + ".")
         else:
-            L.append("The clairvoyant (closed-loop replay) is at or below every reference evaluated on the same track "
-                     "at every point where it ran.")
+            L.append(f"The clairvoyant (closed-loop replay) is at or below every reference evaluated on the same track "
+                     f"at every point where it ran ({compared} comparisons).")
         L.append("")
     from .study import monotonicity_violations
 

@@ -213,8 +213,13 @@ def _clairvoyant(p: HardwarePoint, cfg: StudyConfig, controller: str):
         res = clairvoyant(heights, vehicle, act, dt, mode="relaxed", travel_limit_m=travel, gap_floor_m=floor)
         acc = np.diff(res.states @ _corner_velocity_rows(vehicle, res.states.shape[1]).T, axis=0) / dt
         m = model_metrics(acc, dt, controller, s, cfg.scenario)
-        per_seed.append({"seed": int(s), "qp_wk_rms_m_s2": res.wk_rms_m_s2, "model_wk_rms_m_s2": m.wk_rms_m_s2,
-                         "iterations": res.iterations, "history": res.history, "status": res.status})
+        simulated = m.wk_rms_m_s2
+        # the bound is OSQP's objective (the relaxed actions simulated on the model drift above it with a large
+        # actuator: 0.21 against 0.017 at 50 kN); the row's other metrics stay the simulated plan's (diagnostic)
+        m = dataclasses.replace(m, wk_rms_m_s2=float(res.objective_wk_rms_m_s2))
+        per_seed.append({"seed": int(s), "qp_wk_rms_m_s2": res.objective_wk_rms_m_s2,
+                         "model_wk_rms_m_s2": simulated, "iterations": res.iterations, "history": res.history,
+                         "status": res.status})
         ms.append(m)
     return ms, {"qp": per_seed}
 

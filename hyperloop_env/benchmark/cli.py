@@ -324,6 +324,8 @@ def _main_suite(parser, args) -> int:
     except OutputDirError as e:
         print(f"benchmark: error: {e}", file=sys.stderr)
         return 2
+    except ValueError as e:  # e.g. --bound with no clairvoyant registered: refused before the work, named
+        parser.error(str(e))
     print("\n".join(board["finding"]))
     print(f"benchmark: suite {s.name}: {len(s.conditions)} conditions in {board['elapsed_s']:.0f} s; wrote "
           f"{Path(args.out).resolve()}/leaderboard.md, leaderboard.json, scores.csv, report.md")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from scipy.stats import trim_mean
@@ -79,32 +80,48 @@ def test_passive_twin_reward_is_the_gain_over_passive_on_the_same_track():
                            twin="passive")
 
 
-def test_condition_scaled_reward_is_the_paired_gain_over_the_twins_running_cost():
-    """paired_scale "condition": each step's paired reward divided by the exponential mean of the passive twin's
-    cost per pod-step, computed independently here from unpaired rollouts; an early end's penalty unscaled."""
+def test_condition_scaled_reward_is_the_paired_gain_over_the_conditions_passive_cost():
+    """paired_scale "condition": each step's paired reward divided by the condition's passive cost per pod-step, as
+    measured on the calibration episode: checked against unpaired rollouts and an independent passive episode; on a
+    track that starts flat (the 1 mm step) the scaled rewards stay of the order of the episode's share of passive's
+    cost (the running mean this replaced divided by a near-zero cost there: rewards of 1e8)."""
+    from agents.conditions import CALIBRATION_SEED
+
     conds = [{"speed_m_s": 100.0}]
     kw = dict(SHORT, observe="sensors")
     rng = np.random.default_rng(2)
 
-    def run(actions, twin, scale=None):
+    def run(actions, twin, scale=None, conds=conds, kw=kw):
         m = ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=2, group_size=2, seed=5, twin=twin,
                                scale=scale)
         m.reset()
         out = [(m.step_async(a), m.step_wait()[1])[1] for a in actions]
+        cost = m.condition_cost
         m.close()
-        return np.array(out, dtype=np.float64)
+        return np.array(out, dtype=np.float64), cost
 
     shape = (15, 2, 4)  # within the 0.1 s episode (20 steps): no early end, no new episode
     zero = np.zeros(shape, dtype=np.float32)
     acts = np.clip(rng.normal(0.0, 0.3, shape), -1, 1).astype(np.float32)
-    own, passive = run(acts, None), run(zero, None)
-    cost, want = None, []
-    for k in range(shape[0]):
-        m = float(np.mean(-passive[k]))
-        cost = m if cost is None else cost + 1e-3 * (m - cost)
-        want.append((own[k] - passive[k]) / cost)
-    np.testing.assert_allclose(run(acts, "passive", "condition"), np.array(want), rtol=2e-4, atol=1e-6)
-    assert np.all(run(zero, "passive", "condition") == 0.0)
+    (own, _), (passive, _) = run(acts, None), run(zero, None)
+    scaled, cost = run(acts, "passive", "condition")
+    # the calibration: passive on CALIBRATION_SEED for the whole (20-step) episode, by hand
+    env = gym.make(hyperloop_env.POD_ID, **kw, **conds[0])
+    seen = []
+    for pod in range(2):
+        env.reset(seed=CALIBRATION_SEED + pod)
+        for _ in range(20):
+            _, r, term, trunc, info = env.step(np.zeros(4, dtype=np.float32))
+            seen.append(-(r - info["reward_terms"]["termination"]))
+    env.close()
+    assert cost[0] == pytest.approx(np.mean(seen), rel=1e-5)
+    np.testing.assert_allclose(scaled, (own - passive) / cost[0], rtol=2e-4, atol=1e-6)
+    assert np.all(run(zero, "passive", "condition")[0] == 0.0)
+    # a track that starts flat: a random policy's scaled rewards over a whole episode stay bounded
+    flat = dict(kw, scenario="step_1mm", episode_s=0.5)
+    acts = np.clip(rng.normal(0.0, 0.3, (100, 2, 4)), -1, 1).astype(np.float32)
+    r, cost = run(acts, "passive", "condition", conds=[{}], kw=flat)
+    assert cost[0] > 0 and np.max(np.abs(r)) < 1e4 and abs(float(np.mean(r))) < 1e3
     with pytest.raises(ValueError, match="scale"):
         ConditionMixVecEnv(hyperloop_env.POD_ID, kw, conds, n_envs=2, group_size=2, scale="condition")
     with pytest.raises(ValueError, match="scale"):

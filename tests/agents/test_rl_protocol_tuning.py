@@ -137,6 +137,10 @@ def test_study_scores_prunes_resumes_and_writes_its_tables(tmp_path, monkeypatch
     with open(out / "tuning" / "ppo_preview" / "trials.csv") as f:
         states = [r["state"] for r in csv.DictReader(f)]
     assert states.count("FAIL") == 1 and len(states) == 10
+    # the same study with another budget is refused before any trial
+    with pytest.raises(ValueError, match="another budget.*timesteps_per_trial"):
+        tuning.tune("ppo_preview", work, out, trials=11, timesteps=8000, evaluate=_fake_anchors)
+    assert len(calls) == n_before + 1
 
 
 def _fake_run(d, seed, wk):
