@@ -278,6 +278,33 @@ def _tune(args, out: Path) -> int:
     return worst
 
 
+def _without_machine_paths(name: str, data: bytes) -> bytes:
+    """A shipped file without this machine's absolute paths: the repository's root (and the working directory's) in
+    run.json's argv, config.yml's reuse line and the model's ``tensorboard_log`` become repository-relative. The
+    weights are untouched (only the zip's ``data`` JSON member is rewritten)."""
+    import io
+    import zipfile
+
+    roots = sorted({str(Path(__file__).resolve().parents[2]), str(Path.cwd().resolve())}, key=len, reverse=True)
+
+    def scrub(b: bytes) -> bytes:
+        for r in roots:
+            b = b.replace((r + os.sep).encode(), b"").replace(r.encode(), b".")
+        return b
+
+    if name.endswith(".zip"):
+        src = zipfile.ZipFile(io.BytesIO(data))
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as dst:
+            for info in src.infolist():
+                member = src.read(info.filename)
+                dst.writestr(info, scrub(member) if info.filename == "data" else member)
+        return buf.getvalue()
+    if name.endswith((".json", ".yml", ".csv")):
+        return scrub(data)
+    return data
+
+
 def _ship(args, out: Path) -> int:
     import json
 
@@ -336,7 +363,7 @@ def _ship(args, out: Path) -> int:
         def build(staging: Path, chosen=chosen, record=record):
             for f in RECORD_FILES:
                 if (chosen / f).is_file():
-                    (staging / f).write_bytes((chosen / f).read_bytes())
+                    (staging / f).write_bytes(_without_machine_paths(f, (chosen / f).read_bytes()))
             (staging / "ship.json").write_text(json.dumps(record, indent=1) + "\n")
 
         try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from pathlib import Path
 from types import SimpleNamespace
 
 import optuna
@@ -145,8 +146,14 @@ def test_study_scores_prunes_resumes_and_writes_its_tables(tmp_path, monkeypatch
 
 def _fake_run(d, seed, wk):
     d.mkdir(parents=True)
-    (d / "model.zip").write_bytes(b"zip" + bytes([seed]))
-    (d / "run.json").write_text(f'{{"env_id": "{hyperloop_env.POD_ID}", "seed": {seed}, "num_timesteps": 3000}}')
+    root = str(Path(__file__).resolve().parents[2])
+    import zipfile
+
+    with zipfile.ZipFile(d / "model.zip", "w") as z:
+        z.writestr("data", f'{{"tensorboard_log": "{root}/runs/x/tb"}}')
+        z.writestr("policy.pth", bytes([seed]) * 8)
+    (d / "run.json").write_text(f'{{"env_id": "{hyperloop_env.POD_ID}", "seed": {seed}, "num_timesteps": 3000, '
+                                f'"argv": ["--config", "{root}/agents/hyperparams/x.yml"]}}')
     (d / "done.json").write_text(f'{{"elapsed_s": {1.5 + seed}, "host": "h", "started": "2026-12-21T00:00:00"}}')
     rows = [",".join(CURVE_COLUMNS)]
     for steps in (100, 200):
@@ -179,7 +186,13 @@ def test_ship_takes_the_best_curve_of_ten_runs_and_refuses_fewer(tmp_path, capsy
     rec = json.loads((dest / "ship.json").read_text())
     assert rec["chosen_run"] == "ppo_seed3" and rec["runs"] == 10 and rec["training_seed"] == 3
     assert rec["per_run"]["ppo_seed3"]["curve_iqm"] == pytest.approx(0.9)
-    assert (dest / "model.zip").read_bytes() == b"zip\x03"
+    import zipfile
+
+    with zipfile.ZipFile(dest / "model.zip") as z:
+        assert z.read("policy.pth") == bytes([3]) * 8  # the weights untouched
+        assert json.loads(z.read("data"))["tensorboard_log"] == "runs/x/tb"
+    # no path of this machine ships: the repository root becomes relative
+    assert json.loads((dest / "run.json").read_text())["argv"] == ["--config", "agents/hyperparams/x.yml"]
     assert protocol_main(argv) == 2  # shipped before: replaced only with --overwrite
     assert protocol_main([*argv, "--overwrite"]) == 0
     # what each run cost: runs.csv from run.json and the sweep's done.json
