@@ -134,7 +134,7 @@ def _train(args, out: Path) -> int:
     worst = 0
     for name in args.methods:
         m = METHODS[name]
-        argv = [*m.train_args(), "--seeds", f"0-{args.runs - 1}" if args.runs > 1 else "0",
+        argv = [*m.train_args(), "--seeds", f"0-{args.runs - 1}" if args.runs > 1 else "1",
                 "--backend", args.backend, "--out", str(work / "runs"), "--name", name, "--no-benchmark"]
         if args.timesteps:
             argv += ["--timesteps", str(args.timesteps)]

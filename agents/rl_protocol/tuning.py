@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..sweep.process import die_with_parent, sigterm_as_interrupt, stop
 from .curves import anchors, read_curve, run_curve
 from .methods import CURVE_CONDITIONS, METHODS
 
@@ -161,16 +162,6 @@ def _write_yaml(path: Path, doc: dict) -> None:
     atomic_write_text(path, yaml.safe_dump(doc, sort_keys=False))
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()  # train.py saves a checkpoint at the end of its iteration, then exits
-        try:
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def _train(run_parent: Path, config: Path, algo: str, log_path: Path, on_eval) -> int:
     """``train.py`` in a fresh process (one torch thread); ``on_eval(curve)`` is called whenever its curve.csv
     grows and returns True to stop the run (pruned). Returns train.py's exit status (None-safe: -1 if stopped)."""
@@ -184,7 +175,7 @@ def _train(run_parent: Path, config: Path, algo: str, log_path: Path, on_eval) -
     seen = 0
     with open(log_path, "a") as log:
         proc = subprocess.Popen(argv, cwd=root, env=env, stdin=subprocess.DEVNULL, stdout=log,
-                                stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
+                                stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
         try:
             while True:
                 try:
@@ -195,24 +186,12 @@ def _train(run_parent: Path, config: Path, algo: str, log_path: Path, on_eval) -
                 if size != seen:
                     seen = size
                     if on_eval(read_curve(curve_path)) and rc is None:
-                        _stop(proc)
+                        stop(proc, grace_s=60)  # train.py checkpoints at the end of its iteration
                         return -1
                 if rc is not None:
                     return rc
         finally:
-            _stop(proc)
-
-
-def _die_with_parent() -> None:
-    """In the trainer's process before exec (Linux): SIGTERM when the tuner dies, however it dies (a kill -9
-    included), as the sweep's launcher does; elsewhere nothing (the tuner's ``finally`` stops it)."""
-    try:
-        import ctypes
-        import signal
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
-        pass
+            stop(proc, grace_s=60)
 
 
 def _fmt(v):
@@ -241,8 +220,6 @@ def tune(method: str, work: Path, out: Path, trials: int, timesteps: int, eval_f
          seed: int = 0, evaluate=None) -> int:
     """Run (or resume) the optuna study of ``method`` until ``trials`` trials have finished. Returns 0, or 130 when
     interrupted. ``evaluate`` (tests) replaces the anchors' evaluator."""
-    import signal
-
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -296,15 +273,9 @@ def tune(method: str, work: Path, out: Path, trials: int, timesteps: int, eval_f
 
     names = [c.name for c in conditions]
 
-    def on_term(signum, frame):  # a scheduler's SIGTERM: stop as Ctrl-C does (the trial is marked failed)
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, on_term)
-    try:
+    with sigterm_as_interrupt():  # a scheduler's SIGTERM: stop as Ctrl-C does (the trial is marked failed)
         return _loop(study, method, m, space, tdir, odir, trials, timesteps, eval_freq, anchor_eps, conditions,
                      suite, names, finished)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _loop(study, method, m, space, tdir, odir, trials, timesteps, eval_freq, anchor_eps, conditions, suite, names,

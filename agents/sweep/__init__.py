@@ -34,9 +34,11 @@ Faults: a trial that fails (non-zero exit, crash of its worker, ``--trial-timeou
 is submitted again up to ``--max-retries`` times, then reported as failed in
 sweep.json and report.md; the other trials go on. Re-running the same command skips
 the trials whose run directory holds ``done.json``; interrupting the driver (Ctrl-C)
-stops the running trials and keeps the finished ones, so a re-run continues. A
-partial run directory is moved to ``failed/`` and its trial starts from scratch (a
-resumed SB3 run is not bit-identical to an uninterrupted one).
+(or SIGTERM) stops the running trials, each with a checkpoint, and keeps the finished ones; the
+pool's processes and their trainers die with the driver however it dies. A re-run continues
+each partial run from its newest complete checkpoint (``train.py --resume``, bit for bit the
+uninterrupted run) when it is the same run (algorithm, seed, hyperparameters); otherwise the
+partial directory is moved to ``failed/`` and the trial starts from scratch.
 
 Test hook: ``HYPERLOOP_SWEEP_FAIL="ppo:1,sac:0:1"`` (in the driver's environment)
 makes the trial ppo/seed 1 fail on every attempt and sac/seed 0 on its first one,
@@ -46,7 +48,8 @@ The modules:
 
 * :mod:`agents.sweep.plan`: the argument types, the trials' shared ``train.py`` arguments,
   :class:`TrialSpec`.
-* :mod:`agents.sweep.trial`: one attempt of a trial (:func:`run_trial`).
+* :mod:`agents.sweep.trial`: one attempt of a trial (:func:`run_trial`), resumed where it can be.
+* :mod:`agents.sweep.process`: the trainers' processes (die with their parent, stop, SIGTERM).
 * :mod:`agents.sweep.backends`: :class:`LocalBackend`, :class:`RayBackend`, the retry loop.
 * :mod:`agents.sweep.aggregation`: :func:`aggregate` (``sweep.json``'s statistics).
 * :mod:`agents.sweep.report`: the figures, ``report.md`` and :func:`write_report`.

@@ -7,9 +7,11 @@ and collects the outcomes."""
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 
 from .plan import CLIError, TrialSpec
+from .process import die_with_parent
 
 
 # --------------------------------------------------------------------------- backends
@@ -37,7 +39,9 @@ class LocalBackend:
         import multiprocessing
 
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=multiprocessing.get_context("spawn"))
+            # each pool process dies with the driver, however the driver dies, and takes its trainer with it
+            self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=die_with_parent, initargs=(os.getpid(),))
         return self._pool
 
     def submit(self, spec: TrialSpec):

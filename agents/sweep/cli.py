@@ -30,6 +30,7 @@ from .backends import LocalBackend, RayBackend, run_trials
 from .plan import (DONE, FAIL_ENV, MAX_RETRIES, MAX_SWEEP_SEEDS, CLIError, TrialSpec, check_train_args,
                    count_at_least, is_complete, parse_algos, parse_fail_spec, parse_seconds, parse_train_seeds,
                    shared_train_args)
+from .process import sigterm_as_interrupt
 from .report import fmt_ci, write_report
 
 
@@ -233,7 +234,8 @@ def _run(args) -> int:
                   f"up to {1 + args.max_retries} attempt(s)", flush=True)
             outcomes = {t["name"]: t for t in trials}
             try:
-                run_trials(backend, specs, args.max_retries, fail, outcomes)
+                with sigterm_as_interrupt():  # a kill or a scheduler's SIGTERM stops the trials as Ctrl-C does
+                    run_trials(backend, specs, args.max_retries, fail, outcomes)
             except KeyboardInterrupt:
                 n = sum(is_complete(sweep_dir / t["run_dir"]) for t in trials)
                 _record_done(od, trials)

@@ -67,6 +67,9 @@ def parse_train_seeds(text: str) -> list[int]:
                                          f"{show(text)}")
     seeds = spec if isinstance(spec, list) else list(range(spec))
     seeds = list(dict.fromkeys(seeds))
+    if not seeds:
+        raise argparse.ArgumentTypeError(f"expected at least one training seed, got {show(text)} (N is a count: "
+                                         "'1' is seed 0)")
     bad = [s for s in seeds if not 0 <= s < EVAL_SEED_BASE]
     if bad or not seeds:
         raise argparse.ArgumentTypeError(f"training seeds must be in [0, {EVAL_SEED_BASE}), got {show(bad or text)}")

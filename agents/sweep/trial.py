@@ -1,7 +1,13 @@
 """One attempt of a trial (:func:`run_trial`): ``train.py`` in a fresh Python process, into the trial's run directory.
 
 The process starts from the bootstrap :data:`_BOOTSTRAP`, with a fixed environment; ``done.json``
-is written when the run is complete. The same function runs in both backends."""
+is written when the run is complete. The same function runs in both backends.
+
+A partial run directory (an attempt that failed, or a driver that was interrupted or killed)
+continues from its newest complete checkpoint with ``train.py --resume``, which goes on bit for
+bit as the uninterrupted run would (:mod:`agents.train.checkpoints`), when it is the same run: same
+algorithm, seed and hyperparameters, and a checkpoint newer than the one an earlier attempt
+already failed to continue from. Otherwise it is moved to ``failed/`` and the trial starts again."""
 
 from __future__ import annotations
 
@@ -17,6 +23,7 @@ from pathlib import Path
 from hyperloop_env.utils.io import atomic_write_text
 
 from .plan import DONE, TrialError, TrialSpec, is_complete
+from .process import stop
 
 
 # The trial's process: dies with the worker that started it (Linux), so a killed worker or an interrupted
@@ -63,14 +70,64 @@ def _log_tail(path: Path, lines: int = 15) -> str:
     return "\n".join(text[-lines:])
 
 
-def _stop(proc: subprocess.Popen):
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+_RESUMING = "=== resuming from the checkpoint at "
+#: the train.py flags a resumed run takes from its own directory (``--resume`` ignores them)
+_RUN_OWN = {"--env": 1, "--config": 1, "--env-kwargs": 1, "--n-envs": 1, "--residual": 0}
+
+
+def _last_resume_from(log_path: Path) -> int | None:
+    """The checkpoint (env steps) the newest attempt in the trial's log resumed from, if it resumed."""
+    try:
+        text = log_path.read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    starts = [i for i, line in enumerate(text) if line.startswith("=== attempt")]
+    for line in text[starts[-1]:] if starts else []:
+        if line.startswith(_RESUMING):
+            try:
+                return int(line[len(_RESUMING):].split()[0])
+            except (IndexError, ValueError):
+                return None
+    return None
+
+
+def resumable_checkpoint(spec: TrialSpec, log_path: Path) -> int | None:
+    """The env steps of the checkpoint a partial run directory of ``spec`` can continue from, or None.
+
+    None unless the directory holds train.py's record of the same run (algorithm, seed, and the
+    hyperparameters the trial's arguments give now: an edited config starts the trial again) and a
+    complete checkpoint newer than the one the last attempt resumed from (that attempt failed)."""
+    from ..train.checkpoints import scan
+    from ..train.cli import build_parser
+    from ..train.common import CLIError
+    from ..train.prepare import resolve_new_run
+    from ..train.rundir import new_format, read_run
+
+    run_dir = spec.run_dir
+    try:
+        algo, env_id, seed, hp = read_run(run_dir)
+        found = scan(run_dir / "checkpoints", new_format(run_dir))
+        args = build_parser().parse_args([*spec.train_args, "--algo", spec.algo, "--seed", str(spec.seed)])
+        now = resolve_new_run(args)
+    except (CLIError, OSError, SystemExit, ValueError):
+        return None
+    if (algo, seed, env_id, hp) != (spec.algo, spec.seed, now.env_id, now.hp) or not found.complete:
+        return None
+    steps = found.complete[-1].steps
+    last = _last_resume_from(log_path)
+    return steps if last is None or steps > last else None
+
+
+def _resume_args(train_args) -> list[str]:
+    """The trial's shared train.py arguments without those a resumed run takes from its own directory."""
+    out, it = [], iter(train_args)
+    for a in it:
+        if a in _RUN_OWN:
+            for _ in range(_RUN_OWN[a]):
+                next(it, None)
+        else:
+            out.append(a)
+    return out
 
 
 def _package_root() -> Path:
@@ -90,13 +147,17 @@ def run_trial(spec: TrialSpec) -> dict:
     sweep_dir, run_dir = Path(spec.sweep_dir), spec.run_dir
     if is_complete(run_dir):  # e.g. a resubmission after the driver lost the worker that had finished it
         return json.loads((run_dir / DONE).read_text())
-    if run_dir.exists():
-        _move_aside(run_dir, sweep_dir / "failed")
     (sweep_dir / "logs").mkdir(parents=True, exist_ok=True)
     log_path = sweep_dir / "logs" / f"{spec.name}.log"
+    resume_from = resumable_checkpoint(spec, log_path) if run_dir.exists() else None
+    if run_dir.exists() and resume_from is None:
+        _move_aside(run_dir, sweep_dir / "failed")
     root = _package_root()
-    argv = [*spec.train_args, "--algo", spec.algo, "--seed", str(spec.seed), "--out", str(run_dir.parent),
-            "--name", spec.name]
+    if resume_from is None:
+        argv = [*spec.train_args, "--algo", spec.algo, "--seed", str(spec.seed), "--out", str(run_dir.parent),
+                "--name", spec.name]
+    else:
+        argv = [*_resume_args(spec.train_args), "--algo", spec.algo, "--resume", str(run_dir)]
     env = dict(os.environ)
     env.pop("HYPERLOOP_SWEEP_INJECT_FAILURE", None)
     env.update(OMP_NUM_THREADS=str(spec.threads), MKL_NUM_THREADS=str(spec.threads),
@@ -110,18 +171,19 @@ def run_trial(spec: TrialSpec) -> dict:
     t0 = time.perf_counter()
     with open(log_path, "a") as log:
         log.write(f"=== attempt {spec.attempt} of {spec.name} on {host}, pid {os.getpid()}, {started}\n"
-                  f"=== train.py {' '.join(argv)}\n")
+                  + (f"{_RESUMING}{resume_from} steps\n" if resume_from is not None else "")
+                  + f"=== train.py {' '.join(argv)}\n")
         log.flush()
         proc = subprocess.Popen([sys.executable, "-c", _BOOTSTRAP, *argv], cwd=root, env=env,
                                 stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
         try:
             rc = proc.wait(timeout=spec.timeout_s)
         except subprocess.TimeoutExpired:
-            _stop(proc)
+            stop(proc)
             raise TrialError(f"{spec.name}: stopped after the trial timeout of {spec.timeout_s:g} s "
                              f"(log: {log_path})") from None
         finally:
-            _stop(proc)  # an interrupted or cancelled worker takes its trainer with it
+            stop(proc)  # an interrupted or cancelled worker takes its trainer with it
     elapsed = time.perf_counter() - t0
     if rc != 0:
         raise TrialError(f"{spec.name}: train.py exited with status {rc} after {elapsed:.0f} s "

@@ -287,6 +287,77 @@ def test_interrupted_driver_keeps_finished_runs_and_stops_its_trainers(ray_sweep
     assert str(tmp_path / name / "runs") not in ps, "a trainer outlived the interrupted sweep"
 
 
+def test_sigtermed_driver_stops_its_trainers_and_the_rerun_resumes_the_checkpoint(tiny_config, tmp_path):
+    """A SIGTERM to the driver (a scheduler, ``kill``) stops the pool and its trainer, each trainer with a
+    checkpoint; the same command then continues the partial run from that checkpoint (not from scratch, nothing
+    moved to failed/), and the run it finishes is the uninterrupted run's: the same in-training evaluations."""
+    cfg = yaml.safe_load(tiny_config.read_text())
+    cfg.update(checkpoint_freq=200, eval_freq=400)
+    config = tmp_path / "ckpt.yml"
+    config.write_text(yaml.safe_dump(cfg))
+
+    def argv(name):
+        return ["--algo", "sac", "--seeds", "1", "--backend", "local", "--num-cpus", "1", "--timesteps", "1000",
+                "--config", str(config), "--no-benchmark", "--out", str(tmp_path), "--name", name]
+
+    assert sweep.main(argv("whole")) == 0  # the uninterrupted run
+    proc = subprocess.Popen([sys.executable, "-m", "agents.sweep", *argv("cut")], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    ck = tmp_path / "cut" / "runs" / "sac_seed0" / "checkpoints"
+    deadline = time.monotonic() + 120
+    try:
+        while not (ck.is_dir() and list(ck.glob("*.complete"))):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no checkpoint within 120 s"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGTERM)  # to the driver only, not its process group
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, (out, err)
+    time.sleep(1)
+    ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+    assert str(tmp_path / "cut") not in ps, "a pool process or trainer outlived the SIGTERMed driver"
+    run = tmp_path / "cut" / "runs" / "sac_seed0"
+    assert not (run / "done.json").exists() and list(ck.glob("*.complete"))
+
+    assert sweep.main(argv("cut")) == 0
+    log = (tmp_path / "cut" / "logs" / "sac_seed0.log").read_text()
+    assert "=== resuming from the checkpoint at " in log and "--resume" in log
+    assert not (tmp_path / "cut" / "failed").exists()
+    strip = lambda p: [line.rsplit(",", 1)[0] for line in p.read_text().splitlines()]  # noqa: E731 (drop wall_time)
+    whole = tmp_path / "whole" / "runs" / "sac_seed0"
+    assert strip(run / "evaluations.csv") == strip(whole / "evaluations.csv")
+
+
+def test_a_partial_run_of_other_hyperparameters_starts_again(tiny_config, tmp_path):
+    """A partial run whose recorded hyperparameters are not what the trial's arguments give now (an edited
+    config) is not resumed: it is moved to failed/ and the trial starts from step 0."""
+    from agents.sweep.trial import resumable_checkpoint
+
+    cfg = yaml.safe_load(tiny_config.read_text())
+    cfg.update(checkpoint_freq=100)
+    config = tmp_path / "c.yml"
+    config.write_text(yaml.safe_dump(cfg))
+    argv = ["--algo", "sac", "--seeds", "1", "--backend", "local", "--num-cpus", "1", "--timesteps", "200",
+            "--config", str(config), "--no-benchmark", "--out", str(tmp_path), "--name", "s"]
+    assert sweep.main(argv) == 0
+    run = tmp_path / "s" / "runs" / "sac_seed0"
+    (run / "done.json").unlink()  # as if the driver had died before writing it
+    args = json.loads((tmp_path / "s" / "sweep_args.json").read_text())["train_args"]
+    spec = sweep.TrialSpec("sac", 0, str(tmp_path / "s"), tuple(args))
+    log = tmp_path / "s" / "logs" / "sac_seed0.log"
+    assert resumable_checkpoint(spec, log) == 200
+    (log.open("a")).write("=== attempt 2 of sac_seed0\n=== resuming from the checkpoint at 200 steps\n")
+    assert resumable_checkpoint(spec, log) is None  # that resume failed: do not try it again
+    log.write_text("")
+    cfg["learning_rate"] = 1e-3
+    config.write_text(yaml.safe_dump(cfg))
+    assert resumable_checkpoint(spec, log) is None
+    assert resumable_checkpoint(sweep.TrialSpec("sac", 1, str(tmp_path / "s"), tuple(args)), log) is None
+
+
 # --------------------------------------------------------------------------- benchmark backends
 
 
