@@ -251,7 +251,7 @@ def readme_text(rows, results, cfg, grid: str, figures=(), elapsed_s: float | No
              "signs) realised on the nonlinear env with an LQR feedback on the deviation from the plan (the best of a "
              "few feedback gains, open loop included): what knowing the track reaches with this hardware, an upper "
              "estimate of the clairvoyant optimum, not a bound; `clairvoyant_bound` (when run) is the relaxed QP, a "
-             "lower bound on the linear model up to OSQP's tolerance (baselines/clairvoyant.py).")
+             "lower bound on the linear model up to OSQP's tolerance (baselines/clairvoyant/).")
     if figures:
         L.append("")
         L.append("Figures: " + ", ".join(f"[{f}](figures/{f})" for f in figures) + ".")

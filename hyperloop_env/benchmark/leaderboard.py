@@ -494,7 +494,7 @@ def _bound_markdown(board: dict, rows, conds) -> list[str]:
     shown = {r["controller"]: r.get("run_labels", [r["controller"]])[0] for r in rows}
     what = ("The clairvoyant is the best controller found that knows the whole track in advance (a plan of each "
             "episode by iterated QPs on the linearised pod, realised on the env with a feedback on the deviation "
-            "from it; baselines/clairvoyant.py): feasible, **not a certified lower bound**. Each cell: the row's "
+            "from it; baselines/clairvoyant/): feasible, **not a certified lower bound**. Each cell: the row's "
             "mean Wk on the clairvoyant's seeds over the clairvoyant's (1 = as good as hindsight found; a row of "
             "several runs: its first run).")
     L = ["", "## Headroom to the bound (`--bound`)", "", what, "",

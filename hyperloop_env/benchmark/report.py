@@ -558,7 +558,7 @@ def bound_lines(bound: dict | None) -> list[str]:
             f"{'s' if n != 1 else ''} ({', '.join(map(str, bound['seeds'][:6]))}{'…' if n > 6 else ''}){early}: the "
             "best controller found that knows the whole track in advance (a plan of the episode by iterated QPs on "
             "the linearised pod, realised on this env with a feedback on the deviation from it; "
-            "baselines/clairvoyant.py). It is feasible, **not a certified lower bound**: a better hindsight "
+            "baselines/clairvoyant/). It is feasible, **not a certified lower bound**: a better hindsight "
             "controller may exist (the certified relaxed bound is the hardware study's `clairvoyant_bound`, "
             f"nearly vacuous). The plan's own value on the linear model: {_sig_or_na(bound['qp_wk_rms_m_s2'])} "
             f"m/s². Headroom to the bound: each controller's Wk RMS on those seeds over the clairvoyant's (1 = as "

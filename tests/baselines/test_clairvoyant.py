@@ -153,7 +153,7 @@ def test_clairvoyant_is_below_every_reference_on_the_same_track(point, monkeypat
     heights, vehicle, act, dt, travel, floor = episode_track(POD_ID, kw, "roughness", SEED)
     rel = clairvoyant(heights, vehicle, act, dt, mode="relaxed", travel_limit_m=travel, gap_floor_m=floor)
     # the relaxed QP's own optimum (OSQP's objective): its actions simulated on the model drift from the QP's
-    # states over the horizon at OSQP's tolerance and are no bound there (baselines/clairvoyant.py)
+    # states over the horizon at OSQP's tolerance and are no bound there (baselines/clairvoyant/)
     assert rel.objective_wk_rms_m_s2 <= hc["best_qp_wk_rms_m_s2"], (rel.objective_wk_rms_m_s2,
                                                                      hc["best_qp_wk_rms_m_s2"])
 
