@@ -45,16 +45,6 @@ def _variants(text: str) -> list[str]:
     return names
 
 
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        v = 0
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
-
-
 def profile(algo: str, config: Path, steps: int, variant: str) -> dict:
     import torch
 
@@ -94,11 +84,13 @@ def profile(algo: str, config: Path, steps: int, variant: str) -> dict:
 
 
 def main(argv=None) -> int:
+    from hyperloop_env.utils.cli import positive_int
+
     p = argparse.ArgumentParser(prog="profile_off_policy.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--algo", choices=("sac", "td3"), default="sac")
     p.add_argument("--config", type=Path, default=REPO / "agents/hyperparams/rl_protocol/sac_sensors.yml")
-    p.add_argument("--steps", type=_positive, default=10_000)
-    p.add_argument("--rounds", type=_positive, default=2)
+    p.add_argument("--steps", type=positive_int, default=10_000)
+    p.add_argument("--rounds", type=positive_int, default=2)
     p.add_argument("--variants", type=_variants, default=list(VARIANTS))
     args = p.parse_args(argv)
     if not args.config.is_file():

@@ -31,7 +31,7 @@ def test_profile_splits_the_wall_clock():
 
 @pytest.mark.parametrize("args, message", [
     (("--variants", "fast"), "unknown variant(s) ['fast']"),
-    (("--steps", 0), "expected a positive integer, got '0'"),
+    (("--steps", 0), "must be an integer >= 1, got '0'"),
     (("--config", "no/such.yml"), "--config: no such file: no/such.yml"),
 ])
 def test_profile_refuses_bad_input(args, message):
