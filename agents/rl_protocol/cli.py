@@ -106,7 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
 #: the files of a finished run that are published (small: ~0.2 MB a run)
 RECORD_FILES = ("model.zip", "vecnormalize.pkl", "config.yml", "run.json", "curve.csv", "evaluations.csv", "done.json")
 #: runs.csv: one row per published run: what it cost (done.json is the sweep's record of the run: its wall clock)
-RUN_COLUMNS = ["method", "run", "training_seed", "num_timesteps", "wall_s", "env_steps_per_s", "host", "started"]
+RUN_COLUMNS = ["method", "run", "training_seed", "num_timesteps", "wall_s", "env_steps_per_s", "host", "started",
+               "resumed_from"]
 
 
 def _publish(work: Path, out: Path, name: str) -> int:
@@ -164,7 +165,8 @@ def finished_runs(runs: Path, published: bool = False) -> list[Path]:
 
 def write_run_table(out: Path, methods) -> int:
     """``OUT/runs.csv`` (whole or not at all): each published run's training seed, env steps, wall clock and
-    env-steps/s, from its run.json and the sweep's done.json. Every run trains on one thread, but the wall clock is
+    env-steps/s, from its run.json and the sweep's done.json (a run the sweep resumed: the wall clock of its last
+    attempt, which trained from ``resumed_from`` env steps on). Every run trains on one thread, but the wall clock is
     what the run took beside whatever else the machine ran then (``started`` says when): on this project's shared
     2-core machine the same config spans 2,000–6,400 env-steps/s. Returns the rows."""
     import csv
@@ -182,10 +184,11 @@ def write_run_table(out: Path, methods) -> int:
             run = json.loads((d / "run.json").read_text())
             done = json.loads((d / "done.json").read_text()) if (d / "done.json").is_file() else {}
             steps, wall = run.get("num_timesteps"), done.get("elapsed_s")
+            since = done.get("resumed_from") or 0  # a resumed run: its last attempt trained from there
             w.writerow({"method": name, "run": d.name, "training_seed": run.get("seed"), "num_timesteps": steps,
                         "wall_s": f"{wall:.1f}" if wall else "", "env_steps_per_s":
-                        f"{steps / wall:.0f}" if wall and steps else "", "host": done.get("host", ""),
-                        "started": done.get("started", "")})
+                        f"{(steps - since) / wall:.0f}" if wall and steps else "", "host": done.get("host", ""),
+                        "started": done.get("started", ""), "resumed_from": since or ""})
             n += 1
     if n:
         atomic_write_text(out / "runs.csv", buf.getvalue())

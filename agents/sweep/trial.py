@@ -193,6 +193,7 @@ def run_trial(spec: TrialSpec) -> dict:
     if missing:
         raise TrialError(f"{spec.name}: train.py exited 0 but {run_dir} lacks {', '.join(missing)} (log: {log_path})")
     done = {"algo": spec.algo, "seed": spec.seed, "attempt": spec.attempt, "host": host, "started": started,
-            "elapsed_s": elapsed, "log": str(log_path.relative_to(sweep_dir))}
+            "elapsed_s": elapsed, "log": str(log_path.relative_to(sweep_dir)),
+            "resumed_from": resume_from}  # elapsed_s is this attempt's: from resumed_from (env steps) on
     atomic_write_text(run_dir / DONE, json.dumps(done, indent=2))
     return done

@@ -202,4 +202,12 @@ def test_ship_takes_the_best_curve_of_ten_runs_and_refuses_fewer(tmp_path, capsy
     with open(out / "runs.csv") as f:
         rows = list(csv.DictReader(f))
     assert [r["training_seed"] for r in rows] == [str(k) for k in range(10)]
-    assert rows[3]["wall_s"] == "4.5" and rows[3]["env_steps_per_s"] == "667"
+    assert rows[3]["wall_s"] == "4.5" and rows[3]["env_steps_per_s"] == "667" and rows[3]["resumed_from"] == ""
+    # a run the sweep resumed: its speed is over the steps its last attempt trained
+    d = out / "runs" / "ppo_sensors" / "ppo_seed4"
+    (d / "done.json").write_text('{"elapsed_s": 2.5, "host": "h", "started": "x", "resumed_from": 1000}')
+    write_run_table(out, list(METHODS))
+    with open(out / "runs.csv") as f:
+        row = list(csv.DictReader(f))[4]
+    steps = json.loads((d / "run.json").read_text())["num_timesteps"]
+    assert row["resumed_from"] == "1000" and row["env_steps_per_s"] == f"{(steps - 1000) / 2.5:.0f}"
