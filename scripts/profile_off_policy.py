@@ -4,9 +4,10 @@
         [--steps 10000] [--rounds 2] [--variants protocol,ratio1,wide,threads2]
 
 Each variant trains the config for ``--steps`` env steps (no evaluation, no checkpoints; ``learning_starts``
-1,000 so that most steps update), and the wall clock is split into the gradient updates (SB3's
-``model.train``), the vector env's ``step`` (the pods, their passive twins, VecNormalize) and the rest
-(action selection, the replay buffer, SB3's loop). The variants run interleaved, ``--rounds`` times, so that
+1,000 so that most steps update; the first 1,000 have none, so env-steps/s is a little above a long run's),
+and the wall clock is split into the updates (SB3's ``model.train``: sampling the replay buffer, normalising
+the batch, the gradient steps, the target networks' Polyak update), the vector env's ``step`` (the pods,
+their passive twins, VecNormalize) and the rest (action selection, adding to the replay buffer, SB3's loop). The variants run interleaved, ``--rounds`` times, so that
 a machine shared with other work slows them alike; the table gives each round. Variants:
 
 * ``protocol``: the config as the protocol runs it (16 pods, 2 gradient steps per vector step: 1/8);
@@ -78,7 +79,8 @@ def profile(algo: str, config: Path, steps: int, variant: str) -> dict:
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - t0
     venv.close()
-    return {"variant": variant, "wall_s": wall, "env_steps_per_s": steps / wall, "train_s": spent["train"],
+    # num_timesteps: the steps taken, a whole number of vector steps (a little over ``steps``)
+    return {"variant": variant, "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall, "train_s": spent["train"],
             "env_s": spent["env"], "rest_s": wall - spent["train"] - spent["env"],
             "gradient_steps": s.hp["gradient_steps"], "n_envs": s.hp["n_envs"], "threads": threads}
 
@@ -100,15 +102,15 @@ def main(argv=None) -> int:
     print(f"{args.algo} {args.config.name}, {args.steps} env steps per variant, {args.rounds} round(s); "
           f"load average {load:.1f} on {os.cpu_count()} CPUs", flush=True)
     print("| round | variant | n_envs | gradient steps / vector step | threads | env-steps/s | wall [s] | "
-          "gradient updates | env step | rest |")
+          "updates (model.train) | env step | rest |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in range(1, args.rounds + 1):
         for v in args.variants:
             o = profile(args.algo, args.config, args.steps, v)
             w = o["wall_s"]
             print(f"| {r} | {v} | {o['n_envs']} | {o['gradient_steps']} | {o['threads']} | "
-                  f"{o['env_steps_per_s']:.0f} | {w:.1f} | {o['train_s'] / w:.0%} | {o['env_s'] / w:.0%} | "
-                  f"{o['rest_s'] / w:.0%} |", flush=True)
+                  f"{o['env_steps_per_s']:.0f} | {w:.1f} | {o['train_s'] / w:.1%} | {o['env_s'] / w:.1%} | "
+                  f"{o['rest_s'] / w:.1%} |", flush=True)
     return 0
 
 

@@ -187,7 +187,8 @@ def write_run_table(out: Path, methods) -> int:
             since = done.get("resumed_from") or 0  # a resumed run: its last attempt trained from there
             w.writerow({"method": name, "run": d.name, "training_seed": run.get("seed"), "num_timesteps": steps,
                         "wall_s": f"{wall:.1f}" if wall else "", "env_steps_per_s":
-                        f"{(steps - since) / wall:.0f}" if wall and steps else "", "host": done.get("host", ""),
+                        f"{(steps - since) / wall:.0f}" if wall and steps and steps > since else "",
+                        "host": done.get("host", ""),
                         "started": done.get("started", ""), "resumed_from": since or ""})
             n += 1
     if n:

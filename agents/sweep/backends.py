@@ -11,7 +11,7 @@ import os
 import sys
 
 from .plan import CLIError, TrialSpec
-from .process import die_with_parent
+from .process import init_pool_worker
 
 
 # --------------------------------------------------------------------------- backends
@@ -41,7 +41,7 @@ class LocalBackend:
         if self._pool is None:
             # each pool process dies with the driver, however the driver dies, and takes its trainer with it
             self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=die_with_parent, initargs=(os.getpid(),))
+                                             initializer=init_pool_worker, initargs=(os.getpid(),))
         return self._pool
 
     def submit(self, spec: TrialSpec):

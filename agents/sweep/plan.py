@@ -71,7 +71,7 @@ def parse_train_seeds(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"expected at least one training seed, got {show(text)} (N is a count: "
                                          "'1' is seed 0)")
     bad = [s for s in seeds if not 0 <= s < EVAL_SEED_BASE]
-    if bad or not seeds:
+    if bad:
         raise argparse.ArgumentTypeError(f"training seeds must be in [0, {EVAL_SEED_BASE}), got {show(bad or text)}")
     return seeds
 

@@ -4,7 +4,8 @@ One launcher's worth of process handling, shared by the sweep (:mod:`agents.swee
 :mod:`agents.sweep.backends`) and the RL protocol's tuner (:mod:`agents.rl_protocol.tuning`):
 
 * :func:`die_with_parent`: ``PR_SET_PDEATHSIG`` (Linux), so that a child gets SIGTERM when its parent
-  dies, however it dies (``kill -9`` included); a ``preexec_fn`` or a pool's ``initializer``.
+  dies, however it dies (``kill -9`` included); a ``preexec_fn``; :func:`init_pool_worker`, a pool's
+  ``initializer``, adds a SIGTERM that stops the worker's trainers (:func:`supervised`) before it exits.
 * :func:`stop`: SIGTERM, a grace period (train.py checkpoints and exits), then SIGKILL.
 * :func:`sigterm_as_interrupt`: a scheduler's or ``kill``'s SIGTERM raises KeyboardInterrupt in the
   main thread, so a driver stops as on Ctrl-C (its trials stopped, the finished ones kept).
@@ -19,27 +20,89 @@ import os
 import signal
 import subprocess
 import threading
+import time
 
-__all__ = ["die_with_parent", "stop", "sigterm_as_interrupt"]
+__all__ = ["die_with_parent", "init_pool_worker", "supervised", "stop", "sigterm_as_interrupt", "GRACE_S"]
 
 _PR_SET_PDEATHSIG = 1
+
+
+def _find_prctl():
+    # looked up once, in the parent: a preexec_fn runs between fork and exec, where a dlopen may deadlock
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        return None
+
+
+_prctl = _find_prctl()
 
 
 def die_with_parent(parent_pid: int | None = None) -> None:
     """In a child process (a ``preexec_fn`` before exec, or a pool process's initializer): SIGTERM when the
     parent dies. With ``parent_pid``, a child whose parent already died before the call exits at once. Does
-    nothing where ``prctl`` is missing (not Linux); the parent's own clean-up (:func:`stop`) still applies."""
-    try:
-        import ctypes
+    nothing where ``prctl`` is missing (not Linux); the parent's own clean-up (:func:`stop`) still applies.
 
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
+    Linux sends the signal when the *thread* that started the child ends: start children from a thread that
+    lives as long as the parent (a ``ProcessPoolExecutor`` starts them in ``submit``, on the caller's thread,
+    unless ``max_tasks_per_child`` is set)."""
+    if _prctl is None:  # pragma: no cover - not Linux
         return
+    _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     if parent_pid is not None and os.getppid() != parent_pid:
         os._exit(143)  # the parent died between the fork and the prctl: nobody would stop this process
 
 
-def stop(proc: subprocess.Popen, grace_s: float = 15.0) -> None:
+#: the trainers this process started and has not reaped (:func:`supervised`), by pid
+_TRAINERS: dict = {}
+#: seconds a trainer gets to checkpoint and exit on the way out (train.py finishes its iteration first)
+GRACE_S = 15.0
+
+
+@contextlib.contextmanager
+def supervised(proc: subprocess.Popen):
+    """While the block runs, a SIGTERM to this pool process (:func:`init_pool_worker`) stops ``proc`` too."""
+    _TRAINERS[proc.pid] = proc
+    try:
+        yield proc
+    finally:
+        _TRAINERS.pop(proc.pid, None)
+
+
+def _stop_trainers_and_exit(signum, frame):
+    # Not an exception: concurrent.futures' worker loop catches BaseException (SystemExit included) and waits
+    # for its next task, so a raise would leave the pool process alive beside a dead driver. Plain pids and
+    # waitpid, not Popen's methods: the main thread may hold the Popen's wait lock inside proc.wait().
+    pending = set(_TRAINERS)
+    for pid in pending:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + GRACE_S
+    while pending and time.monotonic() < deadline:
+        for pid in list(pending):
+            try:
+                if os.waitpid(pid, os.WNOHANG)[0]:
+                    pending.discard(pid)
+            except ChildProcessError:
+                pending.discard(pid)
+        time.sleep(0.05)
+    for pid in pending:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    os._exit(128 + signum)
+
+
+def init_pool_worker(parent_pid: int) -> None:
+    """A pool process's initializer: it dies with the driver (:func:`die_with_parent`), and on SIGTERM (from
+    the driver's clean-up or the driver's death) it first stops the trainers it runs (:func:`supervised`)
+    and waits up to :data:`GRACE_S` for their checkpoints, instead of leaving them writing."""
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGTERM, _stop_trainers_and_exit)
+
+
+def stop(proc: subprocess.Popen, grace_s: float = GRACE_S) -> None:
     """Stop ``proc`` if it still runs: SIGTERM, up to ``grace_s`` seconds, then SIGKILL; reaps it."""
     if proc.poll() is None:
         proc.terminate()

@@ -23,7 +23,7 @@ from pathlib import Path
 from hyperloop_env.utils.io import atomic_write_text
 
 from .plan import DONE, TrialError, TrialSpec, is_complete
-from .process import stop
+from .process import stop, supervised
 
 
 # The trial's process: dies with the worker that started it (Linux), so a killed worker or an interrupted
@@ -71,51 +71,86 @@ def _log_tail(path: Path, lines: int = 15) -> str:
 
 
 _RESUMING = "=== resuming from the checkpoint at "
+_ENDED = "=== ended: status "
+#: the trainer's exit statuses of an interruption (Ctrl-C, SIGTERM), not of a failure; "timeout" too
+_INTERRUPTED = {"130", "143", "-2", "-15", "timeout"}
 #: the train.py flags a resumed run takes from its own directory (``--resume`` ignores them)
 _RUN_OWN = {"--env": 1, "--config": 1, "--env-kwargs": 1, "--n-envs": 1, "--residual": 0}
 
 
-def _last_resume_from(log_path: Path) -> int | None:
-    """The checkpoint (env steps) the newest attempt in the trial's log resumed from, if it resumed."""
+def _failed_resume_from(log_path: Path) -> int | None:
+    """The checkpoint (env steps) the newest attempt in the trial's log resumed from, if that attempt failed:
+    it ended with a status that is not an interruption's. An attempt that was interrupted (or whose worker
+    died, leaving no end line) does not count: resuming from the same checkpoint again is right."""
     try:
         text = log_path.read_text(errors="replace").splitlines()
     except OSError:
         return None
     starts = [i for i, line in enumerate(text) if line.startswith("=== attempt")]
+    steps = status = None
     for line in text[starts[-1]:] if starts else []:
         if line.startswith(_RESUMING):
             try:
-                return int(line[len(_RESUMING):].split()[0])
+                steps = int(line[len(_RESUMING):].split()[0])
             except (IndexError, ValueError):
                 return None
-    return None
+        elif line.startswith(_ENDED):
+            status = line[len(_ENDED):].strip()
+    return steps if steps is not None and status is not None and status not in _INTERRUPTED else None
 
 
-def resumable_checkpoint(spec: TrialSpec, log_path: Path) -> int | None:
-    """The env steps of the checkpoint a partial run directory of ``spec`` can continue from, or None.
+def resumable_checkpoint(spec: TrialSpec, log_path: Path):
+    """The checkpoint (:class:`agents.train.checkpoints.Checkpoint`) a partial run directory of ``spec`` can
+    continue from, bit for bit as the uninterrupted run, or None (the trial starts again).
 
-    None unless the directory holds train.py's record of the same run (algorithm, seed, and the
-    hyperparameters the trial's arguments give now: an edited config starts the trial again) and a
-    complete checkpoint newer than the one the last attempt resumed from (that attempt failed)."""
+    None unless the directory holds train.py's record of the same run (algorithm, seed, the
+    hyperparameters the trial's arguments give now, so an edited config starts the trial again, and
+    the same versions of hyperloop_env, SB3, torch, gymnasium and Python), its newest checkpoint is
+    whole (marked, with its trainer state, VecNormalize statistics and replay buffer as the run needs
+    them) and newer than the one an earlier attempt failed to continue from."""
+    from ..config import normalize_kwargs
     from ..train.checkpoints import scan
     from ..train.cli import build_parser
-    from ..train.common import CLIError
     from ..train.prepare import resolve_new_run
-    from ..train.rundir import new_format, read_run
+    from ..train.rundir import new_format, read_run, versions
 
     run_dir = spec.run_dir
     try:
         algo, env_id, seed, hp = read_run(run_dir)
+        recorded = json.loads((run_dir / "run.json").read_text()).get("versions")
         found = scan(run_dir / "checkpoints", new_format(run_dir))
         args = build_parser().parse_args([*spec.train_args, "--algo", spec.algo, "--seed", str(spec.seed)])
         now = resolve_new_run(args)
-    except (CLIError, OSError, SystemExit, ValueError):
+    except (Exception, SystemExit):  # noqa: BLE001 - anything unreadable or unparsable: start the trial again
         return None
-    if (algo, seed, env_id, hp) != (spec.algo, spec.seed, now.env_id, now.hp) or not found.complete:
+    if (algo, seed, env_id, hp) != (spec.algo, spec.seed, now.env_id, now.hp) or recorded != versions():
         return None
-    steps = found.complete[-1].steps
-    last = _last_resume_from(log_path)
-    return steps if last is None or steps > last else None
+    if not found.complete:
+        return None
+    c = found.complete[-1]
+    if not c.marked or c.lost(algo in ("sac", "td3"), normalize_kwargs(hp) is not None):
+        return None
+    failed = _failed_resume_from(log_path)
+    return c if failed is None or c.steps > failed else None
+
+
+def _lock_holder(run_dir: Path) -> str | None:
+    """Who holds the run directory's lock (a trainer of an earlier attempt that still runs), or None."""
+    import fcntl
+
+    from hyperloop_env.utils.outdir import LOCK_NAME
+
+    lock = run_dir / LOCK_NAME
+    if not lock.is_file():
+        return None
+    fd = os.open(lock, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return os.pread(fd, 4096, 0).decode(errors="replace") or "another process"
+    finally:
+        os.close(fd)  # closing releases a lock taken here
+    return None
 
 
 def _resume_args(train_args) -> list[str]:
@@ -149,15 +184,18 @@ def run_trial(spec: TrialSpec) -> dict:
         return json.loads((run_dir / DONE).read_text())
     (sweep_dir / "logs").mkdir(parents=True, exist_ok=True)
     log_path = sweep_dir / "logs" / f"{spec.name}.log"
-    resume_from = resumable_checkpoint(spec, log_path) if run_dir.exists() else None
-    if run_dir.exists() and resume_from is None:
+    if run_dir.exists() and (holder := _lock_holder(run_dir)):
+        raise TrialError(f"{spec.name}: {run_dir} is still being written by {holder}: neither resumed nor moved")
+    ckpt = resumable_checkpoint(spec, log_path) if run_dir.exists() else None
+    resume_from = None if ckpt is None else ckpt.steps
+    if run_dir.exists() and ckpt is None:
         _move_aside(run_dir, sweep_dir / "failed")
     root = _package_root()
-    if resume_from is None:
+    if ckpt is None:
         argv = [*spec.train_args, "--algo", spec.algo, "--seed", str(spec.seed), "--out", str(run_dir.parent),
                 "--name", spec.name]
-    else:
-        argv = [*_resume_args(spec.train_args), "--algo", spec.algo, "--resume", str(run_dir)]
+    else:  # that checkpoint exactly, not whatever is newest when train.py looks
+        argv = [*_resume_args(spec.train_args), "--algo", spec.algo, "--resume", str(ckpt.model)]
     env = dict(os.environ)
     env.pop("HYPERLOOP_SWEEP_INJECT_FAILURE", None)
     env.update(OMP_NUM_THREADS=str(spec.threads), MKL_NUM_THREADS=str(spec.threads),
@@ -176,14 +214,19 @@ def run_trial(spec: TrialSpec) -> dict:
         log.flush()
         proc = subprocess.Popen([sys.executable, "-c", _BOOTSTRAP, *argv], cwd=root, env=env,
                                 stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
-        try:
-            rc = proc.wait(timeout=spec.timeout_s)
-        except subprocess.TimeoutExpired:
-            stop(proc)
-            raise TrialError(f"{spec.name}: stopped after the trial timeout of {spec.timeout_s:g} s "
-                             f"(log: {log_path})") from None
-        finally:
-            stop(proc)  # an interrupted or cancelled worker takes its trainer with it
+        ended = "interrupted"
+        with supervised(proc):
+            try:
+                rc = proc.wait(timeout=spec.timeout_s)
+                ended = str(rc)
+            except subprocess.TimeoutExpired:
+                stop(proc)
+                ended = "timeout"
+                raise TrialError(f"{spec.name}: stopped after the trial timeout of {spec.timeout_s:g} s "
+                                 f"(log: {log_path})") from None
+            finally:
+                stop(proc)  # an interrupted or cancelled worker takes its trainer with it
+                log.write(f"{_ENDED}{ended}\n")
     elapsed = time.perf_counter() - t0
     if rc != 0:
         raise TrialError(f"{spec.name}: train.py exited with status {rc} after {elapsed:.0f} s "

@@ -26,7 +26,9 @@ def test_profile_splits_the_wall_clock():
     assert [int(c[3]) for c in rows] == [2, 16]  # gradient steps per vector step: the config's, then n_envs
     for c in rows:
         shares = [float(x.strip().rstrip("%")) for x in c[7:10]]
-        assert float(c[5]) > 0 and all(s >= 0 for s in shares) and abs(sum(shares) - 100) <= 2
+        # both timers fired (the rest is what is left, so the sum alone would prove nothing)
+        assert float(c[5]) > 0 and shares[0] > 0 and shares[1] > 0 and shares[2] >= 0
+        assert abs(sum(shares) - 100) <= 0.5
 
 
 @pytest.mark.parametrize("args, message", [

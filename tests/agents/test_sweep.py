@@ -331,9 +331,11 @@ def test_sigtermed_driver_stops_its_trainers_and_the_rerun_resumes_the_checkpoin
     assert strip(run / "evaluations.csv") == strip(whole / "evaluations.csv")
 
 
-def test_a_partial_run_of_other_hyperparameters_starts_again(tiny_config, tmp_path):
-    """A partial run whose recorded hyperparameters are not what the trial's arguments give now (an edited
-    config) is not resumed: it is moved to failed/ and the trial starts from step 0."""
+def test_which_partial_runs_resume_and_which_start_again(tiny_config, tmp_path, capsys):
+    """A partial run resumes only if it is the same run with a whole checkpoint, and not from a checkpoint an
+    earlier attempt failed to continue from (an interrupted attempt does not count); a partial run whose
+    recorded hyperparameters are not what the trial's arguments give now (an edited config) is moved to
+    failed/ and its trial starts from step 0."""
     from agents.sweep.trial import resumable_checkpoint
 
     cfg = yaml.safe_load(tiny_config.read_text())
@@ -343,19 +345,78 @@ def test_a_partial_run_of_other_hyperparameters_starts_again(tiny_config, tmp_pa
     argv = ["--algo", "sac", "--seeds", "1", "--backend", "local", "--num-cpus", "1", "--timesteps", "200",
             "--config", str(config), "--no-benchmark", "--out", str(tmp_path), "--name", "s"]
     assert sweep.main(argv) == 0
-    run = tmp_path / "s" / "runs" / "sac_seed0"
+    sweep_dir = tmp_path / "s"
+    run = sweep_dir / "runs" / "sac_seed0"
     (run / "done.json").unlink()  # as if the driver had died before writing it
-    args = json.loads((tmp_path / "s" / "sweep_args.json").read_text())["train_args"]
-    spec = sweep.TrialSpec("sac", 0, str(tmp_path / "s"), tuple(args))
-    log = tmp_path / "s" / "logs" / "sac_seed0.log"
-    assert resumable_checkpoint(spec, log) == 200
-    (log.open("a")).write("=== attempt 2 of sac_seed0\n=== resuming from the checkpoint at 200 steps\n")
-    assert resumable_checkpoint(spec, log) is None  # that resume failed: do not try it again
+    args = json.loads((sweep_dir / "sweep_args.json").read_text())["train_args"]
+    spec = sweep.TrialSpec("sac", 0, str(sweep_dir), tuple(args))
+    log = sweep_dir / "logs" / "sac_seed0.log"
+    assert resumable_checkpoint(spec, log).steps == 200
+    with log.open("a") as f:  # an attempt that resumed from 200 and was interrupted: try it again
+        f.write("=== attempt 2 of sac_seed0\n=== resuming from the checkpoint at 200 steps\n=== ended: status 130\n")
+    assert resumable_checkpoint(spec, log).steps == 200
+    with log.open("a") as f:  # one that resumed from 200 and failed: do not try that again
+        f.write("=== attempt 3 of sac_seed0\n=== resuming from the checkpoint at 200 steps\n=== ended: status 1\n")
+    assert resumable_checkpoint(spec, log) is None
     log.write_text("")
-    cfg["learning_rate"] = 1e-3
+    other = sweep_dir / "runs" / "sac_seed1"
+    shutil.copytree(run, other)  # another seed's trial finds this run: not its own
+    assert resumable_checkpoint(sweep.TrialSpec("sac", 1, str(sweep_dir), tuple(args)), log) is None
+    shutil.rmtree(other)
+    marker = next((run / "checkpoints").glob("*200_steps.complete"))
+    saved = marker.read_bytes()
+    marker.unlink()  # the newest checkpoint not whole, and the one before has no replay buffer (SAC: only the
+    assert resumable_checkpoint(spec, log) is None  # newest keeps one), so no resume would be exact
+    marker.write_bytes(saved)
+
+    cfg["learning_rate"] = 1e-3  # the config edited: a new run, from scratch
     config.write_text(yaml.safe_dump(cfg))
     assert resumable_checkpoint(spec, log) is None
-    assert resumable_checkpoint(sweep.TrialSpec("sac", 1, str(tmp_path / "s"), tuple(args)), log) is None
+    rc, out = _run_sweep(capsys, *argv)
+    assert rc == 0, out
+    assert [p.name.split(".")[0] for p in (sweep_dir / "failed").iterdir()] == ["sac_seed0"]
+    assert "=== resuming" not in log.read_text()
+    assert yaml.safe_load((run / "config.yml").read_text())[hyperloop_env.POD_ID]["learning_rate"] == 1e-3
+
+
+def test_a_killed_driver_takes_its_pool_and_trainers_with_it(tiny_config, tmp_path):
+    """kill -9 of the driver: no clean-up runs in it, yet its pool process and the trainer go (PR_SET_PDEATHSIG)."""
+    argv = ["--algo", "sac", "--seeds", "1", "--backend", "local", "--num-cpus", "1", "--timesteps", "100000",
+            "--config", str(tiny_config), "--no-benchmark", "--out", str(tmp_path), "--name", "k"]
+    proc = subprocess.Popen([sys.executable, "-m", "agents.sweep", *argv], cwd=REPO, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    log = tmp_path / "k" / "logs" / "sac_seed0.log"
+    deadline = time.monotonic() + 120
+
+    def descendants(pid):
+        ps = subprocess.run(["ps", "-eo", "pid=,ppid="], capture_output=True, text=True).stdout.split()
+        children = {}
+        for child, parent in zip(ps[::2], ps[1::2]):
+            children.setdefault(int(parent), []).append(int(child))
+        out, todo = [], [pid]
+        while todo:
+            for c in children.get(todo.pop(), []):
+                out.append(c)
+                todo.append(c)
+        return out
+
+    try:
+        while not (log.is_file() and "training SAC" in log.read_text()):
+            assert proc.poll() is None
+            assert time.monotonic() < deadline, "the trial did not start within 120 s"
+            time.sleep(0.2)
+        family = descendants(proc.pid)
+        assert len(family) >= 2  # the pool process and its trainer (and the pool's resource tracker)
+        proc.kill()
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 30
+        while (alive := [p for p in family if os.path.exists(f"/proc/{p}") and
+                         "Z" not in open(f"/proc/{p}/stat").read().split()[2]]) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not alive, f"processes {alive} outlived the killed driver"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
 
 
 # --------------------------------------------------------------------------- benchmark backends
