@@ -3,8 +3,6 @@
 # reward minus a twin pod's running passive on the same track (paired_twin, a control variate).
 # Speed: 16 pods per vector step and 2 gradient steps per vector step (one per 8 env steps) instead of SB3's one
 # per env step: see docs/rl_protocol.md for what was measured.
-# Budget: 0.25 M env steps, half of SAC's, to fit the 2-core machine (SAC's curves peaked at 150 k steps);
-# the curves compare the two at equal env steps.
 hyperloop_env/HyperloopPod-v1:
   env_kwargs:
     actuators: physical
@@ -16,7 +14,7 @@ hyperloop_env/HyperloopPod-v1:
   condition_group_size: 8
   paired_twin: passive
   n_envs: 16
-  n_timesteps: 250000
+  n_timesteps: 500000
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[64, 64])"
   learning_rate: 0.001
