@@ -29,7 +29,8 @@ def plot_curves(rows_by_method: dict[str, list[dict]], path: Path, conditions=()
                                              key=lambda kv: kv[1])):
         ax.axhline(level, color="0.5", lw=0.8, ls=":")
         x, ha = (0.01, "left") if k % 2 == 0 else (0.99, "right")  # neighbours on opposite sides: no overlap
-        ax.text(x, level, f" {name} {level:.2f} ", transform=ax.get_yaxis_transform(), va="bottom", ha=ha,
+        shown = f"{level:.2f}".replace("-0.00", "0.00")  # no negative zero for passive's -0.001
+        ax.text(x, level, f" {name} {shown} ", transform=ax.get_yaxis_transform(), va="bottom", ha=ha,
                 fontsize=7, color="0.35")
     ax.set_xlabel("env steps")
     ax.set_ylabel("IQM score over runs (95 % CI)")
