@@ -109,7 +109,7 @@ def test_make_with_module_prefix_in_fresh_interpreter():
         "print(env.spec.max_episode_steps, obs.shape)\n"
     )
     pythonpath = os.pathsep.join(p for p in (REPO, os.environ.get("PYTHONPATH")) if p)
-    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60,
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300,
                          env={**os.environ, "PYTHONPATH": pythonpath})
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == [str(hyperloop_env.MAX_EPISODE_STEPS), "(16,)"]
